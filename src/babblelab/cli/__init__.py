@@ -1,0 +1,53 @@
+"""The one entry point: ``babblelab <command> …``.
+
+Each command lives in its own module with a ``register(subparsers)`` function, so the
+room for a change is the module named after the command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from babblelab.errors import UserError
+
+# Module names under babblelab.cli, in the order they appear in --help.
+COMMAND_MODULES = ("simulate", "power", "analyze", "perception", "serve", "studies", "admin", "export", "demo")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="babblelab",
+        description="Human–robot mutual learning experiments: run, simulate and analyse.",
+    )
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(f"babblelab.cli.{name}")
+        except ModuleNotFoundError as missing:
+            if missing.name != f"babblelab.cli.{name}":
+                raise
+            continue  # a command whose module is not part of this build
+        module.register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "handler", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.handler(args) or 0)
+    except UserError as error:
+        print(f"babblelab: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("babblelab: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
