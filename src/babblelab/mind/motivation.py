@@ -1,0 +1,87 @@
+"""Motivation module (paper §3.1, eq. 1).
+
+Each need i has a homeostatic variable x_i in [0, 1] with ideal value x* = 1. It decays by
+λ_i per tick; the drive is d_i = x* − x_i and the motivation m_i = d_i + d_i·s_i, where s_i
+is the stimulus intensity perception predicts for need i. When max_i m_i ≥ θ the robot
+expresses h = argmax_i m_i.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from babblelab.mind import rng
+
+IDEAL = 1.0
+
+
+def initial_levels(seed: int, sessions: np.ndarray, n_needs: int, low: float, high: float) -> np.ndarray:
+    """x_i(0) for each session, uniform in [low, high], drawn from the seed."""
+    u = rng.uniform(seed, sessions[:, None], 0, "initial_levels", np.arange(n_needs)[None, :])
+    return low + (high - low) * u
+
+
+def drives(levels: np.ndarray) -> np.ndarray:
+    return IDEAL - levels
+
+
+def motivation(levels: np.ndarray, stimulus: np.ndarray) -> np.ndarray:
+    """Eq. 1: m_i = d_i + d_i·s_i."""
+    d = drives(levels)
+    return d + d * stimulus
+
+
+def decayed(levels: np.ndarray, ticks: np.ndarray, decay: np.ndarray) -> np.ndarray:
+    """Levels after ``ticks`` noiseless ticks: x_i ← max(0, x_i − t·λ_i)."""
+    return np.maximum(0.0, levels - ticks[:, None] * decay[None, :])
+
+
+def ticks_to_threshold(levels: np.ndarray, stimulus: np.ndarray, decay: np.ndarray,
+                       threshold: float, max_ticks: int) -> np.ndarray:
+    """Fewest noiseless ticks after which some m_i ≥ θ (closed form, capped at max_ticks).
+
+    Why closed form: between trials the robot may wait dozens of ticks; stepping them one by
+    one would dominate a batched simulation. m_i reaches θ once x_i ≤ 1 − θ/(1 + s_i).
+    """
+    target = IDEAL - threshold / (1.0 + stimulus)
+    with np.errstate(invalid="ignore"):
+        exact = (levels - target) / decay[None, :]
+    per_need = np.where(target < 0.0, np.inf, np.ceil(np.maximum(exact, 0.0)))
+    ticks = np.minimum(per_need.min(axis=1), max_ticks).astype(np.int64)
+    # Rounding can leave m a hair below θ at the computed tick; one more tick fixes it.
+    short = motivation(decayed(levels, ticks, decay), stimulus).max(axis=1) < threshold
+    ticks = np.where(short & (ticks < max_ticks), ticks + 1, ticks)
+    return ticks
+
+
+def noisy_ticks(levels: np.ndarray, stimulus: np.ndarray, decay: np.ndarray, threshold: float,
+                noise: float, max_ticks: int, seed: int, sessions: np.ndarray, clock: np.ndarray):
+    """Tick one at a time with Gaussian noise until some m_i ≥ θ. Returns (ticks, levels)."""
+    levels = levels.copy()
+    ticks = np.zeros(len(levels), dtype=np.int64)
+    waiting = motivation(levels, stimulus).max(axis=1) < threshold
+    lanes = np.arange(levels.shape[1])[None, :]
+    while waiting.any():
+        rows = np.flatnonzero(waiting)
+        step = noise * rng.normal(seed, sessions[rows, None], (clock[rows] + ticks[rows])[:, None],
+                                  "motivation_noise", lanes)
+        levels[rows] = np.clip(levels[rows] - decay[None, :] + step, 0.0, IDEAL)
+        ticks[rows] += 1
+        reached = motivation(levels[rows], stimulus[rows]).max(axis=1) >= threshold
+        waiting[rows] = ~reached & (ticks[rows] < max_ticks)
+    return ticks, levels
+
+
+def strongest_need(m: np.ndarray, tie_u: np.ndarray) -> np.ndarray:
+    """argmax_i m_i, with exact ties broken uniformly by ``tie_u``."""
+    best = m.max(axis=1, keepdims=True)
+    ties = m >= best
+    count = ties.sum(axis=1)
+    pick = np.minimum((tie_u * count).astype(np.int64), count - 1)
+    rank = np.cumsum(ties, axis=1) - 1
+    return np.argmax(ties & (rank == pick[:, None]), axis=1)
+
+
+def consume(levels: np.ndarray, response: np.ndarray) -> np.ndarray:
+    """Apply the internal-state response of an object: x ← min(1, x + RIS)."""
+    return np.minimum(IDEAL, levels + response)

@@ -1,0 +1,83 @@
+"""Local visual features: SIFT descriptors (Lowe 1999) from OpenCV, on a grayscale frame.
+
+A blank or featureless frame is not an error: it yields zero descriptors, and the robot is
+simply not informed by that view.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+DESCRIPTOR_SIZE = 128
+
+
+@dataclass(frozen=True)
+class SiftParams:
+    """How the robot's eye turns a frame into descriptors (every value is an assumption)."""
+
+    max_keypoints: int = 100
+    """Keep the strongest keypoints only: bounds the per-image cost and the SOM's workload."""
+    work_size: int = 256
+    """SIFT runs on the frame shrunk so its longest side is at most this many pixels."""
+    contrast_threshold: float = 0.04
+    edge_threshold: float = 10.0
+    octave_layers: int = 3
+    root_sift: bool = True
+    """Hellinger ("RootSIFT") descriptors: Euclidean distance then compares histograms fairly."""
+
+
+@functools.lru_cache(maxsize=8)
+def _detector(params: SiftParams) -> cv2.SIFT:
+    # Creating the detector is cheap but not free; one per parameter set per process.
+    return cv2.SIFT_create(
+        nfeatures=params.max_keypoints,
+        nOctaveLayers=params.octave_layers,
+        contrastThreshold=params.contrast_threshold,
+        edgeThreshold=params.edge_threshold,
+    )
+
+
+def to_gray(image: np.ndarray, work_size: int) -> np.ndarray:
+    """An 8-bit grayscale copy of an RGB (or already gray) frame, at most ``work_size`` wide."""
+    if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
+        raise ValueError("a view must be a uint8 numpy array (H×W gray or H×W×3 RGB)")
+    if image.ndim == 3 and image.shape[2] == 3:
+        gray = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
+    elif image.ndim == 2:
+        gray = image
+    else:
+        raise ValueError(f"a view must be H×W or H×W×3, got shape {image.shape}")
+    longest = max(gray.shape)
+    if longest > work_size:
+        scale = work_size / longest
+        size = (max(1, round(gray.shape[1] * scale)), max(1, round(gray.shape[0] * scale)))
+        gray = cv2.resize(gray, size, interpolation=cv2.INTER_AREA)
+    return gray
+
+
+def sift_descriptors(image: np.ndarray, params: SiftParams = SiftParams()) -> np.ndarray:
+    """SIFT descriptors of one frame, strongest first: float32 array (n ≤ max_keypoints, 128).
+
+    Rows have unit Euclidean length. An image without keypoints gives shape (0, 128).
+    """
+    gray = to_gray(image, params.work_size)
+    keypoints, descriptors = _detector(params).detectAndCompute(gray, None)
+    if descriptors is None or len(keypoints) == 0:
+        return np.zeros((0, DESCRIPTOR_SIZE), np.float32)
+    # OpenCV may keep a few extra keypoints on response ties; enforce the cap exactly.
+    strongest = np.argsort([-k.response for k in keypoints], kind="stable")[: params.max_keypoints]
+    return normalise_descriptors(descriptors[strongest], params.root_sift)
+
+
+def normalise_descriptors(descriptors: np.ndarray, root_sift: bool) -> np.ndarray:
+    """Unit-length rows; RootSIFT takes the square root of the L1-normalised histogram first."""
+    d = descriptors.astype(np.float32)
+    if root_sift:
+        d = np.sqrt(d / np.maximum(d.sum(axis=1, keepdims=True), 1e-12))
+    else:
+        d = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+    return d

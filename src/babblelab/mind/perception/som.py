@@ -1,0 +1,142 @@
+"""A Kohonen self-organising map used as the robot's visual codebook.
+
+The map is a grid of units, each a prototype SIFT descriptor. An image's visual feature vector
+VF is the normalised histogram of the units that best match its descriptors, plus a constant
+bias term (the paper's "modified" SOM: the map is a codebook, the histogram is what the
+perceptron sees).
+
+The map is written here rather than taken from MiniSom because the engine needs things a
+general library does not give together: the codebook is a plain array (so one copy per session
+can be stacked, hashed for replay and serialised), every step is vectorised over a mini-batch
+of descriptors, all randomness comes from a passed-in generator, and the online learning rate
+and radius decay with the robot's own count of observations, which the caller controls.
+``tests/test_perception_som.py`` checks the quantisation error against MiniSom's on the same data.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SomParams:
+    """Codebook shape and learning schedules (every value is an assumption; see docs/perception.md)."""
+
+    rows: int = 8
+    cols: int = 8
+    pretrain_views: int = 48
+    """Rendered views in the robot's visual development (half generic scenes, half study objects)."""
+    pretrain_epochs: int = 6
+    batch_size: int = 32
+    lr_start: float = 0.5
+    lr_end: float = 0.01
+    sigma_start: float = 3.0
+    sigma_end: float = 0.5
+    online_lr: float = 0.05
+    """Online adaptation rate at the first observation of a session; it halves every
+    ``online_half_life`` observations, as does the online radius."""
+    online_sigma: float = 1.0
+    online_half_life: float = 10.0
+    power: float = 0.5
+    """VF = (histogram / count) ** power, then scaled to unit length: the square root stops
+    a few very common units (background texture) from dominating the feature vector."""
+
+    @property
+    def units(self) -> int:
+        return self.rows * self.cols
+
+
+@functools.lru_cache(maxsize=8)
+def grid_distances(rows: int, cols: int) -> np.ndarray:
+    """Squared distances between units on the map grid, shape (units, units)."""
+    r, c = np.divmod(np.arange(rows * cols), cols)
+    coords = np.stack([r, c], axis=1).astype(np.float64)
+    diff = coords[:, None, :] - coords[None, :, :]
+    distances = (diff**2).sum(axis=2)
+    distances.setflags(write=False)
+    return distances
+
+
+def neighbourhood(rows: int, cols: int, sigma: float) -> np.ndarray:
+    """Gaussian neighbourhood h[k, c] of unit k around best-matching unit c."""
+    return np.exp(-grid_distances(rows, cols) / (2.0 * sigma * sigma))
+
+
+def best_matching_units(codebook: np.ndarray, descriptors: np.ndarray) -> np.ndarray:
+    """Index of the nearest unit (Euclidean) for every descriptor row."""
+    # ||x − m||² = ||x||² − 2x·m + ||m||²; ||x||² does not change the argmin.
+    scores = descriptors @ codebook.T * -2.0 + (codebook * codebook).sum(axis=1)
+    return np.argmin(scores, axis=1)
+
+
+def quantisation_error(codebook: np.ndarray, descriptors: np.ndarray) -> float:
+    """Mean Euclidean distance from each descriptor to its best-matching unit."""
+    nearest = codebook[best_matching_units(codebook, descriptors)]
+    return float(np.linalg.norm(descriptors - nearest, axis=1).mean())
+
+
+def som_step(codebook: np.ndarray, descriptors: np.ndarray, learning_rate: float, sigma: float,
+             rows: int, cols: int) -> np.ndarray:
+    """One mini-batch Kohonen step: every unit moves toward the descriptors, weighted by
+    how close (on the grid) it is to each descriptor's best-matching unit.
+
+    This is the average of the classic one-sample updates m_k += η·h(k, c(x))·(x − m_k),
+    taken at a fixed codebook, so it is the same rule applied to a batch at once.
+    """
+    if len(descriptors) == 0:
+        return codebook
+    h = neighbourhood(rows, cols, sigma)[:, best_matching_units(codebook, descriptors)]
+    pull = h @ descriptors - h.sum(axis=1, keepdims=True) * codebook
+    return (codebook + (learning_rate / len(descriptors)) * pull).astype(codebook.dtype)
+
+
+def decayed(start: float, end: float, progress: float) -> float:
+    """Exponential decay from ``start`` (progress 0) to ``end`` (progress 1)."""
+    return start * (end / start) ** progress
+
+
+def train_som(descriptors: np.ndarray, params: SomParams, rng: np.random.Generator) -> np.ndarray:
+    """A codebook trained from scratch on ``descriptors`` with decaying rate and radius."""
+    if len(descriptors) < params.units:
+        raise ValueError(f"need at least {params.units} descriptors to train a {params.rows}×{params.cols} map, "
+                         f"got {len(descriptors)}")
+    data = descriptors.astype(np.float32)
+    codebook = data[rng.choice(len(data), params.units, replace=False)].copy()
+    batches_per_epoch = max(1, len(data) // params.batch_size)
+    total = params.pretrain_epochs * batches_per_epoch
+    step = 0
+    for _ in range(params.pretrain_epochs):
+        order = rng.permutation(len(data))
+        for b in range(batches_per_epoch):
+            batch = data[order[b * params.batch_size:(b + 1) * params.batch_size]]
+            progress = step / max(1, total - 1)
+            codebook = som_step(codebook, batch, decayed(params.lr_start, params.lr_end, progress),
+                                decayed(params.sigma_start, params.sigma_end, progress), params.rows, params.cols)
+            step += 1
+    return codebook
+
+
+def adapt_online(codebook: np.ndarray, descriptors: np.ndarray, observations: int, params: SomParams) -> np.ndarray:
+    """The codebook after seeing one more image, ``observations`` images into the session."""
+    fade = 0.5 ** (observations / params.online_half_life)
+    return som_step(codebook, descriptors, params.online_lr * fade, max(params.online_sigma * fade, 0.05),
+                    params.rows, params.cols)
+
+
+def visual_features(codebook: np.ndarray, descriptors: np.ndarray, power: float) -> np.ndarray:
+    """VF: the normalised best-matching-unit histogram, then a bias term of 1 (length units + 1).
+
+    With no descriptors the histogram part is all zeros; callers treat that view as uninformative.
+    """
+    units = len(codebook)
+    vf = np.zeros(units + 1)
+    vf[units] = 1.0
+    if len(descriptors) == 0:
+        return vf
+    counts = np.bincount(best_matching_units(codebook, descriptors), minlength=units)
+    histogram = (counts / counts.sum()) ** power
+    vf[:units] = histogram / np.linalg.norm(histogram)
+    return vf

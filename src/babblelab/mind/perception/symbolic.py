@@ -1,0 +1,34 @@
+"""The symbolic perceiver: told the object's identity, it predicts exactly.
+
+It stands in for the SIFT pipeline when speed matters, and every output that used it says
+``perception = symbolic``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+
+
+class SymbolicPerceiver:
+    name = "symbolic"
+    needs_views = False
+
+    def __init__(self, study, session_ids: np.ndarray, seed: int):
+        n_needs = len(study.needs)
+        self._affordance = np.asarray(study.affordances(), dtype=np.int64)
+        response = np.zeros((len(study.objects), n_needs))
+        response[np.arange(len(study.objects)), self._affordance] = study.motivation.satiation
+        # s_i = max over the objects in view (all of them, on the table) of clip(ISP_i, 0, 1).
+        self._stimulus = np.clip(response, 0.0, 1.0).max(axis=0)
+        self._rows = len(session_ids)
+
+    def stimulus(self) -> np.ndarray:
+        return np.broadcast_to(self._stimulus, (self._rows, len(self._stimulus)))
+
+    def observe(self, rows: np.ndarray, objects: np.ndarray, views, ris: np.ndarray) -> np.ndarray:
+        return self._affordance[objects]
+
+    def state_digest(self) -> str:
+        return hashlib.sha256(self._stimulus.tobytes()).hexdigest()

@@ -1,0 +1,83 @@
+"""Counter-based randomness: every draw is a pure function of
+(seed, session, counter, purpose, lane).
+
+Why: a session simulated inside a batch of 10,000 and the same session driven alone,
+step by step by the live server, must draw the same numbers. A stateful generator
+would make each draw depend on how many draws other sessions made before it; a hash
+of the coordinates does not. The mixer is SplitMix64's finaliser, which passes
+BigCrush when used this way and costs a handful of integer operations per draw.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_TO_UNIT = 1.0 / float(1 << 53)
+
+# Fixed codes, never reordered: changing one changes every stored simulation.
+PURPOSES = {
+    "vocabulary": 1,
+    "initial_levels": 2,
+    "need_tie": 3,
+    "motivation_noise": 4,
+    "policy": 5,
+    "feedback": 6,
+    "caregiver": 7,
+    "view": 8,
+    "allocation": 9,
+    "perception": 10,
+}
+
+
+def _mix(z: np.ndarray) -> np.ndarray:
+    z = (z ^ (z >> np.uint64(30))) * _M1
+    z = (z ^ (z >> np.uint64(27))) * _M2
+    return z ^ (z >> np.uint64(31))
+
+
+def hash64(seed: int, session, counter, purpose: str, lane=0) -> np.ndarray:
+    """64-bit hash of the coordinates; arrays broadcast against each other."""
+    code = PURPOSES[purpose]
+    with np.errstate(over="ignore"):
+        z = _mix(np.atleast_1d(np.asarray(seed, dtype=np.uint64)) * _GOLDEN + np.uint64(code))
+        z = _mix(z + np.asarray(session, dtype=np.uint64) * _GOLDEN)
+        z = _mix(z + np.asarray(counter, dtype=np.uint64) * _GOLDEN)
+        z = _mix(z + np.asarray(lane, dtype=np.uint64) * _GOLDEN)
+    return z
+
+
+def uniform(seed: int, session, counter, purpose: str, lane=0) -> np.ndarray:
+    """Uniform floats in [0, 1), one per broadcast coordinate."""
+    bits = hash64(seed, session, counter, purpose, lane) >> np.uint64(11)
+    return bits.astype(np.float64) * _TO_UNIT
+
+
+def integers(high: int, seed: int, session, counter, purpose: str, lane=0) -> np.ndarray:
+    """Uniform integers in [0, high)."""
+    values = np.floor(uniform(seed, session, counter, purpose, lane) * high).astype(np.int64)
+    return np.minimum(values, high - 1)
+
+
+def categorical(probabilities: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Index drawn from each row of ``probabilities`` (rows, k) with uniforms ``u`` (rows,)."""
+    cumulative = np.cumsum(probabilities, axis=1)
+    scaled = u * cumulative[:, -1]
+    choice = (cumulative <= scaled[:, None]).sum(axis=1)
+    return np.minimum(choice, probabilities.shape[1] - 1)
+
+
+def normal(seed: int, session, counter, purpose: str, lane=0) -> np.ndarray:
+    """Standard normal draws (Box–Muller on two lanes)."""
+    lane = np.asarray(lane, dtype=np.uint64) * np.uint64(2)
+    u1 = uniform(seed, session, counter, purpose, lane)
+    u2 = uniform(seed, session, counter, purpose, lane + np.uint64(1))
+    return np.sqrt(-2.0 * np.log1p(-u1)) * np.cos(2.0 * np.pi * u2)
+
+
+def generator(seed: int, session: int, purpose: str = "caregiver") -> np.random.Generator:
+    """A stateful numpy Generator for one session, for user plugins written per session."""
+    key = int(hash64(seed, session, 0, purpose)[0])
+    return np.random.default_rng(key)

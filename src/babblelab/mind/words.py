@@ -1,0 +1,135 @@
+"""Word learning: one multi-armed bandit per need over the vocabulary.
+
+Q[h, w] ← Q[h, w] + α(r − Q[h, w]), r = +1 if the need was satisfied, −1 otherwise.
+Every policy returns the probability of each word, so the probability of the chosen word
+is logged at every trial and the logs support off-policy evaluation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import special
+
+from babblelab.mind import rng
+
+_THOMPSON_GRID = np.linspace(0.0, 1.0, 513)
+
+
+@dataclass(frozen=True)
+class Policy:
+    name: str = "epsilon_greedy"
+    alpha: float = 0.3
+    epsilon: float = 0.1
+    temperature: float = 0.2
+    ucb_c: float = 1.0
+
+
+@dataclass
+class WordValues:
+    """Bandit state for a batch: arrays of shape (sessions, needs, words)."""
+
+    q: np.ndarray
+    pulls: np.ndarray
+    wins: np.ndarray
+
+    @classmethod
+    def zeros(cls, sessions: int, needs: int, words: int) -> "WordValues":
+        shape = (sessions, needs, words)
+        return cls(np.zeros(shape), np.zeros(shape, dtype=np.int64), np.zeros(shape, dtype=np.int64))
+
+
+def _uniform_over_best(scores: np.ndarray) -> np.ndarray:
+    best = scores >= scores.max(axis=1, keepdims=True)
+    return best / best.sum(axis=1, keepdims=True)
+
+
+def greedy_probabilities(q: np.ndarray) -> np.ndarray:
+    """Pure exploitation; ties are broken uniformly."""
+    return _uniform_over_best(q)
+
+
+def epsilon_greedy_probabilities(q: np.ndarray, epsilon: float) -> np.ndarray:
+    return epsilon / q.shape[1] + (1.0 - epsilon) * _uniform_over_best(q)
+
+
+def softmax_probabilities(q: np.ndarray, temperature: float) -> np.ndarray:
+    z = q / temperature
+    z = np.exp(z - z.max(axis=1, keepdims=True))
+    return z / z.sum(axis=1, keepdims=True)
+
+
+def ucb1_scores(q: np.ndarray, pulls: np.ndarray, c: float) -> np.ndarray:
+    """Q + c·sqrt(2 ln N / n); an untried word scores +inf so every word is tried once.
+
+    Why Q and not the sample mean: the same recency-weighted Q drives every policy, so
+    policies differ only in how they explore.
+    """
+    total = pulls.sum(axis=1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        bonus = c * np.sqrt(2.0 * np.log(np.maximum(total, 1)) / pulls)
+    return np.where(pulls == 0, np.inf, q + bonus)
+
+
+def thompson_probabilities(wins: np.ndarray, pulls: np.ndarray) -> np.ndarray:
+    """P(word w has the largest Beta(1 + wins, 1 + losses) draw), by quadrature on a grid."""
+    a = 1.0 + wins[..., None]
+    b = 1.0 + (pulls - wins)[..., None]
+    x = _THOMPSON_GRID[None, None, :]
+    cdf = special.betainc(a, b, x)
+    with np.errstate(divide="ignore"):
+        log_pdf = special.xlogy(a - 1, x) + special.xlog1py(b - 1, -x) - special.betaln(a, b)
+    pdf = np.exp(log_pdf)
+    # Product of the other words' CDFs, from prefix and suffix products (no division by 0).
+    ones = np.ones_like(cdf[:, :1])
+    prefix = np.cumprod(np.concatenate([ones, cdf[:, :-1]], axis=1), axis=1)
+    suffix = np.cumprod(np.concatenate([ones, cdf[:, :0:-1]], axis=1), axis=1)[:, ::-1]
+    others = prefix * suffix
+    density = pdf * others
+    probabilities = np.trapezoid(density, _THOMPSON_GRID, axis=2)
+    return probabilities / probabilities.sum(axis=1, keepdims=True)
+
+
+def probabilities(policy: Policy, values: WordValues, rows: np.ndarray, need: np.ndarray) -> np.ndarray:
+    """π(w | h) for each row's expressed need; shape (rows, words)."""
+    q = values.q[rows, need]
+    if policy.name == "greedy":
+        return greedy_probabilities(q)
+    if policy.name == "epsilon_greedy":
+        return epsilon_greedy_probabilities(q, policy.epsilon)
+    if policy.name == "softmax":
+        return softmax_probabilities(q, policy.temperature)
+    if policy.name == "ucb1":
+        return _uniform_over_best(ucb1_scores(q, values.pulls[rows, need], policy.ucb_c))
+    if policy.name == "thompson":
+        return thompson_probabilities(values.wins[rows, need], values.pulls[rows, need])
+    raise ValueError(f"unknown policy {policy.name!r}")
+
+
+def choose(policy: Policy, values: WordValues, rows: np.ndarray, need: np.ndarray,
+           seed: int, sessions: np.ndarray, iteration: int) -> tuple[np.ndarray, np.ndarray]:
+    """Draw a word per row; returns (word index, probability of that word)."""
+    p = probabilities(policy, values, rows, need)
+    if policy.name == "thompson":
+        word = _thompson_draw(values, rows, need, seed, sessions, iteration)
+    else:
+        word = rng.categorical(p, rng.uniform(seed, sessions, iteration, "policy"))
+    return word, p[np.arange(len(rows)), word]
+
+
+def _thompson_draw(values, rows, need, seed, sessions, iteration):
+    wins = values.wins[rows, need]
+    losses = values.pulls[rows, need] - wins
+    u = rng.uniform(seed, sessions[:, None], iteration, "policy", np.arange(wins.shape[1])[None, :])
+    theta = special.betaincinv(1.0 + wins, 1.0 + losses, u)
+    return np.argmax(theta, axis=1)
+
+
+def update(values: WordValues, rows: np.ndarray, need: np.ndarray, word: np.ndarray,
+           reward: np.ndarray, alpha: float) -> None:
+    """Q[h, w] ← Q[h, w] + α(r − Q[h, w]), plus the counts UCB1 and Thompson use."""
+    q = values.q[rows, need, word]
+    values.q[rows, need, word] = q + alpha * (reward - q)
+    values.pulls[rows, need, word] += 1
+    values.wins[rows, need, word] += reward > 0

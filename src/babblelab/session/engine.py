@@ -1,0 +1,186 @@
+"""The robot of a batch of sessions: one trial loop, shared by the simulator and the server.
+
+A batch holds the state of S robots as arrays whose first axis is the session. The live
+server drives a batch of one; the simulator drives thousands in lockstep. Both call
+``prompt`` (the robot expresses a need and babbles) and ``receive`` (the caregiver's object
+arrives; the robot learns and reacts), so there is one implementation of every rule.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from babblelab.mind import feedback, motivation, rng, words
+from babblelab.mind.perception import make_perceiver
+from babblelab.mind.phonology import vocabularies
+from babblelab.session.metrics import mar_at
+
+END_REASONS = ("", "converged", "needs_fulfilled", "max_iterations", "abandoned")
+
+
+@dataclass(frozen=True)
+class Prompt:
+    """What the robot does at the start of a trial, one entry per row."""
+
+    iteration: np.ndarray
+    need: np.ndarray
+    ticks: np.ndarray
+    levels: np.ndarray
+    motivation: np.ndarray
+    word: np.ndarray
+    p_word: np.ndarray
+    word_known: np.ndarray
+
+
+@dataclass(frozen=True)
+class Reaction:
+    """What follows the caregiver's object, one entry per row."""
+
+    iteration: np.ndarray
+    reward: np.ndarray
+    expression: np.ndarray
+    satisfied_need: np.ndarray
+    predicted_need: np.ndarray
+    mar: np.ndarray
+    end_reason: np.ndarray  # index into END_REASONS; 0 while the session goes on
+
+
+def _policy(spec) -> words.Policy:
+    return words.Policy(spec.name, spec.alpha, spec.epsilon, spec.temperature, spec.ucb_c)
+
+
+class Robot:
+    """S robots of one study condition, seeded by (seed, session id)."""
+
+    def __init__(self, study, condition: str, seed: int, session_ids, perception: str | None = None):
+        self.study = study
+        self.condition = study.condition(condition)
+        self.seed = int(seed)
+        self.sessions = np.asarray(session_ids, dtype=np.int64).reshape(-1)
+        self.policy = _policy(study.policy_for(condition))
+        self.differential = self.condition.feedback == "dot"
+        self.perception = perception or study.perception.kind
+        n, needs, objects = len(self.sessions), len(study.needs), len(study.objects)
+        self.vocabulary = self._draw_vocabulary()
+        self.decay = np.asarray([study.motivation.decay[need] for need in study.needs])
+        self.affordance = np.asarray(study.affordances(), dtype=np.int64)
+        self.response = np.zeros((objects, needs))
+        self.response[np.arange(objects), self.affordance] = study.motivation.satiation
+        self.dot_table = feedback.dot_table(study.needs, study.feedback.dot)
+        m = study.motivation
+        self.levels = motivation.initial_levels(self.seed, self.sessions, needs, m.initial_low, m.initial_high)
+        self.clock = np.zeros(n, dtype=np.int64)
+        self.values = words.WordValues.zeros(n, needs, len(self.vocabulary[0]))
+        self.iteration = np.zeros(n, dtype=np.int64)
+        self.reward_sums = np.zeros((n, study.end.max_iterations + 1))
+        self.fulfilled = np.zeros((n, needs), dtype=np.int64)
+        self.end_reason = np.zeros(n, dtype=np.int64)
+        self.pending_need = np.full(n, -1, dtype=np.int64)
+        self.pending_word = np.full(n, -1, dtype=np.int64)
+        self.perceiver = make_perceiver(self.perception, study, self.sessions, self.seed)
+
+    def _draw_vocabulary(self) -> list[tuple[str, ...]]:
+        spec = self.study.vocabulary
+        if spec.words:
+            return [tuple(spec.words)] * len(self.sessions)
+        if spec.seed is not None:
+            return vocabularies(spec.size, spec.seed, [0]) * len(self.sessions)
+        return vocabularies(spec.size, self.seed, self.sessions)
+
+    @property
+    def ended(self) -> np.ndarray:
+        return self.end_reason > 0
+
+    # One trial ---------------------------------------------------------------------------
+    def prompt(self, rows: np.ndarray) -> Prompt:
+        """Ticks pass until a need is strong enough; the robot expresses it and babbles."""
+        sessions = self.sessions[rows]
+        n = self.iteration[rows] + 1
+        stimulus = self.perceiver.stimulus()[rows]
+        ticks, levels = self._wait_for_need(rows, stimulus)
+        self.levels[rows] = levels
+        self.clock[rows] += ticks
+        m = motivation.motivation(levels, stimulus)
+        need = motivation.strongest_need(m, rng.uniform(self.seed, sessions, n, "need_tie"))
+        word, p_word = words.choose(self.policy, self.values, rows, need, self.seed, sessions, n)
+        known = self.values.wins[rows, need, word] > 0
+        self.pending_need[rows] = need
+        self.pending_word[rows] = word
+        return Prompt(n, need, ticks, levels, m, word, p_word, known)
+
+    def _wait_for_need(self, rows, stimulus):
+        spec = self.study.motivation
+        levels = self.levels[rows]
+        if spec.noise == 0.0:
+            ticks = motivation.ticks_to_threshold(levels, stimulus, self.decay, spec.threshold, spec.max_ticks)
+            return ticks, motivation.decayed(levels, ticks, self.decay)
+        return motivation.noisy_ticks(levels, stimulus, self.decay, spec.threshold, spec.noise,
+                                      spec.max_ticks, self.seed, self.sessions[rows], self.clock[rows])
+
+    def receive(self, rows: np.ndarray, objects: np.ndarray, views=None) -> Reaction:
+        """The caregiver gave ``objects``: perceive, consume, learn, react, maybe end."""
+        sessions = self.sessions[rows]
+        n = self.iteration[rows] + 1
+        need, word = self.pending_need[rows], self.pending_word[rows]
+        response = self.response[objects]
+        predicted = self.perceiver.observe(rows, objects, views, response)
+        satisfied = self.affordance[objects]
+        reward = np.where(satisfied == need, 1, -1)
+        words.update(self.values, rows, need, word, reward, self.policy.alpha)
+        self.levels[rows] = motivation.consume(self.levels[rows], response)
+        self.fulfilled[rows, need] += reward > 0
+        self.reward_sums[rows, n] = self.reward_sums[rows, n - 1] + reward
+        self.iteration[rows] = n
+        self.pending_need[rows] = -1
+        self.pending_word[rows] = -1
+        mar = mar_at(self.reward_sums[rows], n, self.study.end.window)
+        expression = feedback.expressions(reward, need, self.differential, self.dot_table, self.seed, sessions, n)
+        reason = self._end_reason(rows, n, mar)
+        self.end_reason[rows] = reason
+        return Reaction(n, reward, expression, satisfied, predicted, mar, reason)
+
+    def _end_reason(self, rows, n, mar) -> np.ndarray:
+        end = self.study.end
+        long_enough = n >= max(end.min_iterations, 1)
+        if end.rule == "converged":
+            done = long_enough & (n >= end.window) & (mar >= end.criterion)
+            reason = np.where(done, END_REASONS.index("converged"), 0)
+        elif end.rule == "needs_fulfilled":
+            done = long_enough & (self.fulfilled[rows] >= end.fulfilled_times).all(axis=1)
+            reason = np.where(done, END_REASONS.index("needs_fulfilled"), 0)
+        else:
+            reason = np.zeros(len(rows), dtype=np.int64)
+        capped = (reason == 0) & (n >= end.max_iterations)
+        return np.where(capped, END_REASONS.index("max_iterations"), reason)
+
+    def abandon(self, rows: np.ndarray) -> None:
+        self.end_reason[rows] = END_REASONS.index("abandoned")
+
+    # Inspection ---------------------------------------------------------------------------
+    def digest(self, row: int | None = None) -> str:
+        """Hash of the whole learning state, to show two robots are identical."""
+        pick = slice(None) if row is None else slice(row, row + 1)
+        parts = [self.levels[pick], self.clock[pick], self.values.q[pick], self.values.pulls[pick],
+                 self.values.wins[pick], self.iteration[pick], self.reward_sums[pick], self.fulfilled[pick],
+                 self.end_reason[pick]]
+        digest = hashlib.sha256()
+        for part in parts:
+            digest.update(np.ascontiguousarray(part).tobytes())
+        digest.update(self.perceiver.state_digest().encode())
+        return digest.hexdigest()
+
+    def snapshot(self, row: int = 0) -> dict:
+        """The robot's state in plain data, for the dashboard."""
+        needs = self.study.needs
+        return {
+            "iteration": int(self.iteration[row]),
+            "levels": dict(zip(needs, self.levels[row].tolist())),
+            "vocabulary": list(self.vocabulary[row]),
+            "q": {need: self.values.q[row, i].tolist() for i, need in enumerate(needs)},
+            "fulfilled": dict(zip(needs, self.fulfilled[row].tolist())),
+            "perception": self.perception,
+            "policy": self.policy.name,
+        }

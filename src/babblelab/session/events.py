@@ -1,0 +1,95 @@
+"""The event vocabulary of a session (see docs/contracts.md).
+
+Both the live session and the batch simulator build events with these functions, so an
+event means the same thing whichever path wrote it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from babblelab.mind.feedback import EXPRESSIONS
+from babblelab.session.engine import END_REASONS
+
+EVENT_TYPES = (
+    "session_started",
+    "need_expressed",
+    "babbled",
+    "consent_given",
+    "object_given",
+    "outcome",
+    "questionnaire_answered",
+    "session_ended",
+)
+
+
+@dataclass(frozen=True)
+class Event:
+    seq: int
+    type: str
+    data: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"seq": self.seq, "type": self.type, "data": self.data}
+
+    @classmethod
+    def from_dict(cls, raw: dict[str, Any]) -> "Event":
+        return cls(int(raw["seq"]), str(raw["type"]), dict(raw.get("data") or {}))
+
+
+def session_started(study, condition, policy: str, perception: str, seed: int, session_index: int,
+                    vocabulary) -> dict:
+    return {
+        "study": study.slug,
+        "config": study.fingerprint(),
+        "condition": condition.name,
+        "feedback": condition.feedback,
+        "policy": policy,
+        "perception": perception,
+        "seed": int(seed),
+        "session_index": int(session_index),
+        "vocabulary": list(vocabulary),
+    }
+
+
+def need_expressed(study, prompt, i: int) -> dict:
+    return {
+        "iteration": int(prompt.iteration[i]),
+        "need": study.needs[int(prompt.need[i])],
+        "ticks": int(prompt.ticks[i]),
+        "levels": prompt.levels[i].tolist(),
+        "motivation": prompt.motivation[i].tolist(),
+    }
+
+
+def babbled(vocabulary, prompt, i: int) -> dict:
+    return {
+        "iteration": int(prompt.iteration[i]),
+        "word": vocabulary[int(prompt.word[i])],
+        "p_word": float(prompt.p_word[i]),
+        "word_known": bool(prompt.word_known[i]),
+    }
+
+
+def object_given(iteration: int, object_id: str, view, reaction_time_ms) -> dict:
+    return {"iteration": int(iteration), "object": object_id, "view": view,
+            "reaction_time_ms": None if reaction_time_ms is None else float(reaction_time_ms)}
+
+
+def outcome(study, reaction, i: int) -> dict:
+    predicted = int(reaction.predicted_need[i])
+    expression = EXPRESSIONS[int(reaction.expression[i])]
+    return {
+        "iteration": int(reaction.iteration[i]),
+        "reward": int(reaction.reward[i]),
+        "expression": expression,
+        "sound": expression,
+        "satisfied_need": study.needs[int(reaction.satisfied_need[i])],
+        "predicted_need": study.needs[predicted] if predicted >= 0 else None,
+        "mar": float(reaction.mar[i]),
+    }
+
+
+def session_ended(iteration: int, reason_code: int) -> dict:
+    return {"iteration": int(iteration), "reason": END_REASONS[int(reason_code)]}

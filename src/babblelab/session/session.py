@@ -1,0 +1,287 @@
+"""One live session as an event-sourced state machine.
+
+A session is its study config, its seed and an append-only list of events. The robot's
+state is a deterministic fold over those events: ``Session.replay`` feeds the recorded
+caregiver inputs back through the same trial loop and checks that every event the robot
+derived comes out identical. That gives crash recovery, resume after a reload, and replay.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from babblelab.errors import UserError
+from babblelab.session import events as ev
+from babblelab.session.engine import END_REASONS, Robot
+from babblelab.session.events import Event
+
+ONE_ROW = np.zeros(1, dtype=np.int64)
+
+
+class GiveError(UserError):
+    """A give that cannot be applied; nothing in the session changed."""
+
+
+class StaleIteration(GiveError):
+    pass
+
+
+class UnknownObject(GiveError):
+    pass
+
+
+class ImageRejected(GiveError):
+    pass
+
+
+class SessionOver(GiveError):
+    pass
+
+
+class QuestionnaireError(UserError):
+    pass
+
+
+class ReplayError(Exception):
+    """Stored events that the robot does not reproduce: the log and the code disagree."""
+
+
+@dataclass(frozen=True)
+class Prompt:
+    iteration: int
+    word: str
+
+
+@dataclass(frozen=True)
+class Outcome:
+    iteration: int
+    reward: int
+    expression: str
+    sound: str
+    next: Prompt | None
+    ended: bool
+
+
+def rendered_view_seed(seed: int, session_index: int, iteration: int) -> int:
+    """Seed of the simulated camera view of the object given at ``iteration``."""
+    from babblelab.mind import rng
+
+    return int(rng.hash64(seed, session_index, iteration, "view")[0] >> np.uint64(33))
+
+
+class Session:
+    def __init__(self, study, condition: str, seed: int, session_index: int, perception: str | None = None):
+        self.study = study
+        self.robot = Robot(study, condition, seed, [session_index], perception)
+        self.seed = int(seed)
+        self.session_index = int(session_index)
+        self.events: list[Event] = []
+        self.images: dict[str, bytes] = {}
+        self.prompt: Prompt | None = None
+        self.last_outcome: dict | None = None
+        self.consented = False
+        self.questionnaire: dict | None = None
+
+    # Lifecycle ----------------------------------------------------------------------------
+    @classmethod
+    def start(cls, study, condition: str, seed: int, session_index: int = 0,
+              perception: str | None = None) -> "Session":
+        session = cls(study, condition, seed, session_index, perception)
+        session._begin()
+        return session
+
+    def _begin(self) -> None:
+        robot = self.robot
+        self._emit("session_started", ev.session_started(
+            self.study, robot.condition, robot.policy.name, robot.perception, self.seed,
+            self.session_index, robot.vocabulary[0]))
+        self._next_prompt()
+
+    def _emit(self, kind: str, data: dict) -> None:
+        self.events.append(Event(len(self.events), kind, data))
+
+    def _next_prompt(self) -> None:
+        prompt = self.robot.prompt(ONE_ROW)
+        self._emit("need_expressed", ev.need_expressed(self.study, prompt, 0))
+        self._emit("babbled", ev.babbled(self.robot.vocabulary[0], prompt, 0))
+        self.prompt = Prompt(int(prompt.iteration[0]), self.robot.vocabulary[0][int(prompt.word[0])])
+
+    @property
+    def ended(self) -> bool:
+        return bool(self.robot.ended[0])
+
+    @property
+    def end_reason(self) -> str | None:
+        return END_REASONS[int(self.robot.end_reason[0])] or None
+
+    @property
+    def condition(self) -> str:
+        return self.robot.condition.name
+
+    # Caregiver inputs -----------------------------------------------------------------------
+    def give(self, object_id: str, iteration: int | None = None, image: bytes | None = None,
+             reaction_time_ms: float | None = None, view: dict | None = None) -> Outcome:
+        """Apply the caregiver's object; raises a ``GiveError`` and changes nothing if it can't."""
+        if self.ended or self.prompt is None:
+            raise SessionOver("the session has ended; no more objects can be given")
+        if iteration is not None and iteration != self.prompt.iteration:
+            raise StaleIteration(f"iteration {iteration} is not the current one ({self.prompt.iteration})")
+        if object_id not in {o.id for o in self.study.objects}:
+            raise UnknownObject(f"unknown object {object_id!r}; objects are "
+                                f"{', '.join(o.id for o in self.study.objects)}")
+        picture, view = self._view(object_id, image, view)
+        current = self.prompt.iteration
+        self._emit("object_given", ev.object_given(current, object_id, view, reaction_time_ms))
+        reaction = self.robot.receive(ONE_ROW, np.asarray([self.study.object_index(object_id)]), [picture])
+        outcome = ev.outcome(self.study, reaction, 0)
+        self._emit("outcome", outcome)
+        self.last_outcome = outcome
+        if self.ended:
+            self._emit("session_ended", ev.session_ended(current, reaction.end_reason[0]))
+            self.prompt = None
+        else:
+            self._next_prompt()
+        return Outcome(current, outcome["reward"], outcome["expression"], outcome["sound"], self.prompt, self.ended)
+
+    def _view(self, object_id: str, image: bytes | None, view: dict | None):
+        """The picture the robot sees (decoded before anything changes) and its event record."""
+        if image is not None:
+            from babblelab.images.decode import ImageError, decode_image
+
+            try:
+                picture = decode_image(image)
+            except ImageError as error:
+                raise ImageRejected(str(error)) from None
+            digest = hashlib.sha256(image).hexdigest()
+            self.images[digest] = image
+            return (picture if self.robot.perceiver.needs_views else None), {"kind": "image", "sha256": digest}
+        if view is not None and view.get("kind") == "rendered":
+            return self._render(object_id, int(view["seed"])), {"kind": "rendered", "seed": int(view["seed"])}
+        if self.robot.perceiver.needs_views:
+            seed = rendered_view_seed(self.seed, self.session_index, self.prompt.iteration)
+            return self._render(object_id, seed), {"kind": "rendered", "seed": seed}
+        return None, None
+
+    def _render(self, object_id: str, seed: int):
+        if not self.robot.perceiver.needs_views:
+            return None
+        from babblelab.images.render import rendered_view
+
+        return rendered_view(object_id, seed)
+
+    def consent(self) -> None:
+        if not self.consented:
+            self.consented = True
+            self._emit("consent_given", {})
+
+    def answer_questionnaire(self, answers: Mapping[str, Any]) -> None:
+        if self.questionnaire is not None:
+            raise QuestionnaireError("the questionnaire was already answered")
+        data = _checked_answers(answers)
+        self.questionnaire = data
+        self._emit("questionnaire_answered", data)
+
+    def abandon(self) -> None:
+        if not self.ended:
+            iteration = self.prompt.iteration - 1 if self.prompt else int(self.robot.iteration[0])
+            self.robot.abandon(ONE_ROW)
+            self.prompt = None
+            self._emit("session_ended", ev.session_ended(iteration, END_REASONS.index("abandoned")))
+
+    # Replay ---------------------------------------------------------------------------------
+    @classmethod
+    def replay(cls, study, events, images: Mapping[str, bytes] | None = None) -> "Session":
+        """Rebuild a session from its stored events, verifying every derived event."""
+        recorded = [e if isinstance(e, Event) else Event.from_dict(e) for e in events]
+        if not recorded or recorded[0].type != "session_started":
+            raise ReplayError("a session log must begin with session_started")
+        start = recorded[0].data
+        session = cls(study, start["condition"], start["seed"], start["session_index"], start["perception"])
+        session._begin()
+        for event in recorded[1:]:
+            session._apply_input(event, images or {})
+        session._check_same(recorded)
+        return session
+
+    def _apply_input(self, event: Event, images: Mapping[str, bytes]) -> None:
+        if event.type == "object_given":
+            self._check_same_prefix(event.seq)
+            view = event.data.get("view")
+            image = None
+            if view and view.get("kind") == "image":
+                image = images.get(view["sha256"])
+                if image is None:
+                    raise ReplayError(f"image {view['sha256']} of event {event.seq} is missing")
+            self.give(event.data["object"], event.data["iteration"], image,
+                      event.data.get("reaction_time_ms"), view if image is None else None)
+        elif event.type == "consent_given":
+            self.consent()
+        elif event.type == "questionnaire_answered":
+            self.answer_questionnaire(event.data)
+        elif event.type == "session_ended" and event.data.get("reason") == "abandoned":
+            self.abandon()
+
+    def _check_same_prefix(self, upto: int) -> None:
+        if len(self.events) != upto:
+            raise ReplayError(f"replay produced {len(self.events)} events before event {upto}")
+
+    def _check_same(self, recorded: list[Event]) -> None:
+        for mine, theirs in zip(self.events, recorded):
+            if (mine.seq, mine.type, mine.data) != (theirs.seq, theirs.type, theirs.data):
+                raise ReplayError(f"event {theirs.seq} ({theirs.type}) differs on replay: "
+                                  f"stored {theirs.data}, replayed {mine.data}")
+        if len(self.events) != len(recorded):
+            raise ReplayError(f"replay produced {len(self.events)} events, the log has {len(recorded)}")
+
+    # Inspection -----------------------------------------------------------------------------
+    def robot_digest(self) -> str:
+        return self.robot.digest(0)
+
+    def snapshot(self) -> dict:
+        state = self.robot.snapshot(0)
+        outcomes = [e.data for e in self.events if e.type == "outcome"]
+        state.update({
+            "condition": self.condition,
+            "ended": self.ended,
+            "end_reason": self.end_reason,
+            "prompt": None if self.prompt is None else {"iteration": self.prompt.iteration, "word": self.prompt.word},
+            "mar": [o["mar"] for o in outcomes],
+            "rewards": [o["reward"] for o in outcomes],
+            "expressions": [o["expression"] for o in outcomes][-5:],
+        })
+        return state
+
+
+SAM_DIMENSIONS = ("valence", "arousal", "dominance")
+
+
+def _likert_items():
+    from babblelab.study.config import LIKERT_ITEMS
+
+    return tuple(LIKERT_ITEMS)
+
+
+def _rating(value, where: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 5:
+        raise QuestionnaireError(f"{where} must be a whole number from 1 to 5, got {value!r}")
+    return value
+
+
+def _checked_answers(answers: Mapping[str, Any]) -> dict:
+    sam = answers.get("sam") or {}
+    likert = answers.get("likert") or {}
+    comments = answers.get("comments") or ""
+    if not isinstance(comments, str) or len(comments) > 5000:
+        raise QuestionnaireError("comments must be text of at most 5000 characters")
+    unknown = set(sam) - set(SAM_DIMENSIONS) or set(likert) - set(_likert_items())
+    if unknown:
+        raise QuestionnaireError(f"unknown questionnaire item(s): {', '.join(sorted(unknown))}")
+    return {
+        "sam": {k: _rating(sam[k], f"sam.{k}") for k in SAM_DIMENSIONS if k in sam},
+        "likert": {k: _rating(likert[k], f"likert.{k}") for k in _likert_items() if k in likert},
+        "comments": comments,
+    }
