@@ -88,6 +88,18 @@ def test_word_is_spoken_as_cv_syllables_with_full_vowels(word, expected):
     assert bare(rendering.phonemes) == expected
 
 
+def test_every_babbling_syllable_of_the_phonology_is_spoken_as_written():
+    # Whatever vocabulary the mind draws, each syllable keeps its consonant and
+    # a full (non-schwa) vowel, in both halves of a reduplicated word.
+    from babblelab.mind.phonology import syllable_table
+
+    full_vowels = {"A:", "E", "i:", "o:", "u:"}
+    for syllable in syllable_table()[0]:
+        c1, v1, c2, v2 = bare(render_word(syllable * 2).phonemes)
+        assert c1 == c2 == syllable[0], syllable
+        assert v1 == v2 and v1 in full_vowels, syllable
+
+
 def syllable_nuclei(x: np.ndarray, rate: int) -> int:
     """Loud stretches (>= 40 ms above 30 % of peak RMS, 10 ms frames)."""
     n = int(0.01 * rate)
