@@ -1,0 +1,1 @@
+"""Batch simulation of studies with model caregivers, and power analysis."""

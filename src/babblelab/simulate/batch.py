@@ -1,0 +1,138 @@
+"""Simulate many sessions at once: the robot and a caregiver model in lockstep.
+
+The robot is ``session.engine.Robot``, the same object the live server drives one session
+at a time, so the simulator has no learning code of its own.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import SimpleNamespace
+
+import numpy as np
+
+from babblelab.mind import rng
+from babblelab.session import events as ev
+from babblelab.session.engine import END_REASONS, Robot
+from babblelab.session.events import Event
+from babblelab.session.metrics import summarize
+
+_TRIAL_FIELDS = ("iteration", "need", "ticks", "word", "p_word", "word_known", "object", "reward",
+                 "expression", "satisfied_need", "predicted_need", "mar", "end_reason", "view_seed")
+
+
+def view_seeds(seed: int, sessions: np.ndarray, iteration: np.ndarray) -> np.ndarray:
+    """Seeds of the rendered camera views (the same function the live session uses)."""
+    return (rng.hash64(seed, sessions, iteration, "view") >> np.uint64(33)).astype(np.int64)
+
+
+@dataclass
+class BatchResult:
+    study: object
+    condition: str
+    feedback: str
+    seed: int
+    caregiver: str
+    perception: str
+    policy: str
+    sessions: np.ndarray
+    vocabulary: list
+    trials: dict = field(default_factory=dict)  # name -> (T, S) array; -1 / NaN after a session ends
+    levels: np.ndarray | None = None            # (T, S, needs)
+    motivation: np.ndarray | None = None
+
+    @property
+    def iterations(self) -> np.ndarray:
+        return (self.trials["reward"] != 0).sum(axis=0)
+
+    @property
+    def end_reasons(self) -> list[str]:
+        last = self.iterations - 1
+        codes = self.trials["end_reason"][last, np.arange(len(self.sessions))]
+        return [END_REASONS[int(c)] for c in codes]
+
+    def rewards(self, i: int) -> np.ndarray:
+        return self.trials["reward"][: self.iterations[i], i].astype(float)
+
+    def summary(self, i: int):
+        n = self.iterations[i]
+        end = self.study.end
+        return summarize(self.trials["reward"][:n, i], self.trials["word_known"][:n, i].astype(bool),
+                         end.window, end.criterion)
+
+    def events(self, i: int) -> list[Event]:
+        """The event log of session ``i``, as the live session would have written it."""
+        study, robot_vocabulary = self.study, self.vocabulary[i]
+        condition = study.condition(self.condition)
+        log = [ev.session_started(study, condition, self.policy, self.perception, self.seed,
+                                  int(self.sessions[i]), robot_vocabulary)]
+        types = ["session_started"]
+        for t in range(self.iterations[i]):
+            trial = SimpleNamespace(**{k: v[t] for k, v in self.trials.items()})
+            trial.levels, trial.motivation = self.levels[t], self.motivation[t]
+            view = None if trial.view_seed[i] < 0 else {"kind": "rendered", "seed": int(trial.view_seed[i])}
+            log += [ev.need_expressed(study, trial, i), ev.babbled(robot_vocabulary, trial, i),
+                    ev.object_given(trial.iteration[i], study.objects[int(trial.object[i])].id, view, None),
+                    ev.outcome(study, trial, i)]
+            types += ["need_expressed", "babbled", "object_given", "outcome"]
+            if trial.end_reason[i]:
+                log.append(ev.session_ended(trial.iteration[i], trial.end_reason[i]))
+                types.append("session_ended")
+        return [Event(seq, kind, data) for seq, (kind, data) in enumerate(zip(types, log))]
+
+
+def _empty_trials(steps: int, n: int) -> dict:
+    trials = {name: np.full((steps, n), -1, dtype=np.int64) for name in _TRIAL_FIELDS}
+    for name in ("p_word", "mar"):
+        trials[name] = np.full((steps, n), np.nan)
+    trials["reward"][:] = 0
+    trials["end_reason"][:] = 0
+    return trials
+
+
+def _record(trials, levels, motivation, t, rows, prompt, objects, reaction, seeds):
+    for name in ("iteration", "need", "ticks", "word", "p_word", "word_known"):
+        trials[name][t, rows] = getattr(prompt, name)
+    trials["object"][t, rows] = objects
+    for name in ("reward", "expression", "satisfied_need", "predicted_need", "mar", "end_reason"):
+        trials[name][t, rows] = getattr(reaction, name)
+    if seeds is not None:
+        trials["view_seed"][t, rows] = seeds
+    levels[t, rows] = prompt.levels
+    motivation[t, rows] = prompt.motivation
+
+
+def _views(robot: Robot, rows, iteration, objects):
+    if not robot.perceiver.needs_views:
+        return None, None
+    from babblelab.images.render import rendered_view
+
+    seeds = view_seeds(robot.seed, robot.sessions[rows], iteration)
+    ids = [robot.study.objects[int(o)].id for o in objects]
+    return [rendered_view(obj, int(s)) for obj, s in zip(ids, seeds)], seeds
+
+
+def run_batch(study, condition: str, caregiver, seed: int, session_ids, perception: str | None = None,
+              on_step=None) -> BatchResult:
+    """Run every session of ``session_ids`` to its end rule; ``on_step(done_sessions)`` reports progress."""
+    robot = Robot(study, condition, seed, session_ids, perception)
+    caregiver.reset(study, seed, robot.sessions, robot.vocabulary)
+    n, steps, needs = len(robot.sessions), study.end.max_iterations, len(study.needs)
+    trials = _empty_trials(steps, n)
+    levels, motivation = np.full((steps, n, needs), np.nan), np.full((steps, n, needs), np.nan)
+    active = np.arange(n)
+    for t in range(steps):
+        if not len(active):
+            break
+        prompt = robot.prompt(active)
+        objects = caregiver.choose(active, prompt.iteration, prompt.word, prompt.need)
+        views, seeds = _views(robot, active, prompt.iteration, objects)
+        reaction = robot.receive(active, objects, views)
+        caregiver.observe(active, reaction.iteration, prompt.word, objects, reaction.reward, reaction.expression)
+        _record(trials, levels, motivation, t, active, prompt, objects, reaction, seeds)
+        finished = reaction.end_reason > 0
+        active = active[~finished]
+        if on_step is not None:
+            on_step(int(finished.sum()))
+    return BatchResult(study, condition, robot.condition.feedback, int(seed), caregiver.name, robot.perception,
+                       robot.policy.name, robot.sessions, robot.vocabulary, trials, levels, motivation)
