@@ -1,0 +1,162 @@
+"""Admin API: experimenter login, studies, sessions (with replayed robot state), invites, export.
+
+Every route but login needs an admin token (bearer header or the HttpOnly cookie set at
+login). Participant tokens live in another table, so they are refused like any stranger.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, Depends, Query, Request, Response
+from fastapi.concurrency import run_in_threadpool
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+
+from babblelab.server.live import ApiError, LiveService
+from babblelab.server.schemas import (
+    ErrorResponse,
+    EventOut,
+    InviteOut,
+    InviteRequest,
+    InviteResponse,
+    LoginRequest,
+    LoginResponse,
+    SessionDetail,
+    SessionSummary,
+    StudySummary,
+)
+from babblelab.session import Event, Session
+from babblelab.store import repo
+from babblelab.store.models import SessionRow
+
+COOKIE = "babblelab_admin"
+admin_bearer = HTTPBearer(auto_error=False, description="Admin token from POST /api/admin/login.")
+ADMIN_ERRORS: dict[int | str, dict[str, Any]] = {
+    401: {"model": ErrorResponse, "description": "Not logged in as an admin."},
+    404: {"model": ErrorResponse, "description": "No such study or session."},
+}
+
+
+def router(service: LiveService) -> APIRouter:
+    api = APIRouter(prefix="/api/admin", tags=["admin"])
+
+    def admin_token(request: Request, credentials: HTTPAuthorizationCredentials | None = Depends(admin_bearer)) -> str:
+        token = credentials.credentials if credentials else request.cookies.get(COOKIE, "")
+        if not token:
+            raise ApiError(401, "admin login required")
+        with service.read() as db, db.begin():
+            if repo.admin_by_token(db, token) is None:
+                raise ApiError(401, "admin login required (token unknown or expired)")
+        return token
+
+    @api.post("/login", response_model=LoginResponse, responses={401: ADMIN_ERRORS[401]})
+    def login(body: LoginRequest, response: Response) -> LoginResponse:
+        """Exchange an admin's username and password for a bearer token (also set as an HttpOnly cookie)."""
+        with service.write() as db, db.begin():
+            admin = repo.verify_admin(db, body.username, body.password)
+            if admin is None:
+                raise ApiError(401, "wrong username or password")
+            token, expires = repo.issue_admin_token(db, admin)
+        response.set_cookie(COOKIE, token, httponly=True, samesite="strict", secure=False,
+                            max_age=int(repo.ADMIN_TOKEN_LIFETIME.total_seconds()), path="/api/admin")
+        return LoginResponse(token=token, expires_at=expires)
+
+    @api.post("/logout", status_code=204, responses=ADMIN_ERRORS)
+    def logout(response: Response, token: str = Depends(admin_token)) -> Response:
+        """Revoke the current admin token."""
+        with service.write() as db, db.begin():
+            repo.revoke_admin_token(db, token)
+        response = Response(status_code=204)
+        response.delete_cookie(COOKIE, path="/api/admin")
+        return response
+
+    @api.get("/studies", response_model=list[StudySummary], responses=ADMIN_ERRORS)
+    def studies(_: str = Depends(admin_token)) -> list[StudySummary]:
+        """Every study with its session counts."""
+        with service.read() as db, db.begin():
+            out = []
+            for row in repo.list_studies(db):
+                counts = repo.session_counts(db, row.id)
+                conditions = [c["name"] for c in row.config_json.get("conditions", [])]
+                out.append(StudySummary(slug=row.slug, title=row.title, created_at=row.created_at,
+                                        conditions=conditions, **counts))
+            return out
+
+    @api.get("/studies/{slug}/sessions", response_model=list[SessionSummary], responses=ADMIN_ERRORS)
+    def sessions(slug: str, include_pilot: bool = Query(True), _: str = Depends(admin_token)) -> list[SessionSummary]:
+        """The study's sessions (pilot sessions flagged), oldest first."""
+        with service.read() as db, db.begin():
+            study_row = repo.study_by_slug(db, slug)
+            if study_row is None:
+                raise ApiError(404, f"no study {slug!r}")
+            rows = repo.sessions_of_study(db, study_row.id, include_pilot=include_pilot)
+            return [_summary(row, _iterations(repo.events_of(db, row.id))) for row in rows]
+
+    @api.get("/sessions/{session_id}", response_model=SessionDetail, responses=ADMIN_ERRORS)
+    def session_detail(session_id: str, _: str = Depends(admin_token)) -> SessionDetail:
+        """One session: its events and the robot state replayed from them (for the dashboard)."""
+        with service.read() as db, db.begin():
+            row = repo.session_by_id(db, session_id)
+            if row is None:
+                raise ApiError(404, f"no session {session_id!r}")
+            study_row = repo.study_by_id(db, row.study_id)
+            study = service.study_of(study_row)
+            events = repo.events_of(db, row.id)
+            images = repo.images_for(db, events)
+        replayed = Session.replay(study, [Event(e.seq, e.type, e.data) for e in events], images=images)
+        summary = _summary(row, _iterations(events))
+        return SessionDetail(
+            **summary.model_dump(), study=study_row.slug, seed=row.seed,
+            events=[EventOut(seq=e.seq, type=e.type, data=e.data, at=e.at) for e in events],
+            robot=_jsonable(replayed.snapshot()), robot_digest=replayed.robot_digest(),
+        )
+
+    @api.post("/studies/{slug}/invites", response_model=InviteResponse, responses=ADMIN_ERRORS)
+    def invites(slug: str, body: InviteRequest, request: Request, _: str = Depends(admin_token)) -> InviteResponse:
+        """Create personal links: each code joins as one pre-made participant (resuming their unfinished session)."""
+        out = []
+        with service.write() as db, db.begin():
+            study_row = repo.study_by_slug(db, slug)
+            if study_row is None:
+                raise ApiError(404, f"no study {slug!r}")
+            for _i in range(body.count):
+                code, participant = repo.create_invite(db, study_row, body.label, body.pilot)
+                url = f"{str(request.base_url).rstrip('/')}/app/?study={slug}&invite={code}"
+                out.append(InviteOut(participant=participant.id, code=code, join_url=url))
+        return InviteResponse(invites=out)
+
+    @api.get("/studies/{slug}/export", response_class=Response, responses={
+        **ADMIN_ERRORS, 200: {"content": {"application/zip": {}}, "description": "The export folder as a zip."}})
+    async def export(slug: str, include_pilot: bool = Query(False), _: str = Depends(admin_token)) -> Response:
+        """The study's export (trials, sessions, questionnaires, events, codebook, Psych-DS) as a zip.
+
+        Pilot sessions are excluded unless ``include_pilot=true``; they are flagged in every file.
+        """
+        from babblelab.store.export import export_zip
+
+        data = await run_in_threadpool(export_zip, service.engine, slug, include_pilot)
+        headers = {"Content-Disposition": f'attachment; filename="{slug}-export.zip"'}
+        return Response(data, media_type="application/zip", headers=headers)
+
+    return api
+
+
+def _iterations(events: list[Any]) -> int:
+    return sum(1 for e in events if e.type == "outcome")
+
+
+def _summary(row: SessionRow, iterations: int) -> SessionSummary:
+    return SessionSummary(session_id=row.id, participant=row.participant_id, condition=row.condition,
+                          pilot=row.pilot, status=row.status, session_index=row.session_index,
+                          iterations=iterations, created_at=row.created_at, ended_at=row.ended_at)
+
+
+def _jsonable(value: Any) -> Any:
+    """Snapshot values may be numpy arrays or scalars; the dashboard wants plain JSON."""
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    return value

@@ -1,0 +1,282 @@
+"""The FastAPI application: participant API, WebSocket, admin API, audio and the web app.
+
+``create_app(db_url)`` migrates the database and wires everything; it keeps no state
+that cannot be rebuilt from the database, so several processes may share one PostgreSQL.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+from fastapi import Body, Depends, FastAPI, Query, Request, WebSocket
+from fastapi.concurrency import run_in_threadpool
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from fastapi.staticfiles import StaticFiles
+from pydantic import ValidationError
+from sqlalchemy import Engine
+from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.types import ASGIApp, Receive, Scope, Send
+
+from babblelab.server import admin, audio
+from babblelab.server.live import DEFAULT_MAX_IMAGE_BYTES, ApiError, LiveService
+from babblelab.server.schemas import (
+    ErrorResponse,
+    GiveRequest,
+    GiveResponse,
+    JoinRequest,
+    JoinResponse,
+    QuestionnaireRequest,
+    SessionState,
+)
+from babblelab.store.db import open_store
+
+log = logging.getLogger("babblelab.server")
+STATIC_APP_DIR = Path(__file__).with_name("static") / "app"
+# A give carries at most one image in base64 (4/3 of its size) plus a few short fields.
+BODY_OVERHEAD = 64 * 1024
+
+bearer = HTTPBearer(auto_error=False, description="The session_token returned by join.")
+
+ERRORS: dict[int | str, dict[str, Any]] = {
+    code: {"model": ErrorResponse, "description": text}
+    for code, text in {
+        401: "Missing or unknown session token.",
+        404: "No such study or invite.",
+        409: "Not possible in the session's current state (stale or future iteration, ended session, no consent).",
+        413: "Request body or image too large.",
+        422: "Malformed body, unknown object, or bad answer.",
+    }.items()
+}
+
+
+def create_app(db_url: str | None = None, *, engine: Engine | None = None,
+               max_image_bytes: int = DEFAULT_MAX_IMAGE_BYTES, audio_dir: str | Path | None = None,
+               static_dir: str | Path | None = None) -> FastAPI:
+    """Build the app on a migrated database (``db_url``, ``BABBLELAB_DATABASE_URL`` or the default file)."""
+    engine = engine or open_store(db_url)
+    service = LiveService(engine, max_image_bytes=max_image_bytes)
+    app = FastAPI(
+        title="BabbleLab",
+        version="0.1.0",
+        description="Live human–robot mutual learning studies: participant API, WebSocket and admin API. "
+                    "See docs/api.md for examples.",
+    )
+    app.state.service = service
+    app.state.engine = engine
+    app.add_middleware(BodyLimit, max_bytes=(max_image_bytes * 4) // 3 + BODY_OVERHEAD)
+    _install_error_handlers(app)
+    _participant_routes(app, service)
+    _websocket_route(app, service, max_image_bytes)
+    app.include_router(admin.router(service))
+    app.include_router(audio.router(audio_dir))
+    _static_routes(app, Path(static_dir) if static_dir else STATIC_APP_DIR)
+    return app
+
+
+def session_token(credentials: HTTPAuthorizationCredentials | None = Depends(bearer)) -> str:
+    return credentials.credentials if credentials else ""
+
+
+# Participant API -------------------------------------------------------------------------------
+
+def _participant_routes(app: FastAPI, service: LiveService) -> None:
+    @app.post("/api/studies/{slug}/join", response_model=JoinResponse, responses=ERRORS, tags=["participant"])
+    def join(slug: str, pilot: bool = Query(False, description="Mark the session as a pilot (kept apart from real data)."),
+             body: JoinRequest | None = Body(None)) -> JoinResponse:
+        """Join a study: a new pseudonymous participant, or the person behind a personal-link ``invite``.
+
+        Returns the session's bearer token. The condition is allocated (balanced, seeded blocks)
+        but never sent to the participant.
+        """
+        return service.join(slug, pilot, body.invite if body else None)
+
+    @app.get("/api/session", response_model=SessionState, responses=ERRORS, tags=["participant"])
+    def get_session(token: str = Depends(session_token)) -> SessionState:
+        """The session's state: study texts, consent, phase, the pending prompt and the last outcome.
+
+        A reloaded browser calls this to resume at the same prompt.
+        """
+        return service.state(token)
+
+    @app.post("/api/session/consent", response_model=SessionState, responses=ERRORS, tags=["participant"])
+    def consent(body: dict[str, Any] | None = Body(None, examples=[{}]), token: str = Depends(session_token)) -> SessionState:
+        """Record informed consent (a ``consent_given`` event); needed before the first give. Idempotent."""
+        if body:
+            raise ApiError(422, "consent takes an empty JSON object {}")
+        return service.consent(token)
+
+    @app.post("/api/session/give", response_model=GiveResponse, responses=ERRORS, tags=["participant"])
+    def give(body: GiveRequest, token: str = Depends(session_token)) -> GiveResponse:
+        """Give the robot an object for the pending iteration; returns its feedback and the next prompt.
+
+        A resend for an iteration already answered returns the stored outcome and changes nothing.
+        """
+        return service.give(token, body)
+
+    @app.post("/api/session/questionnaire", response_model=SessionState, responses=ERRORS, tags=["participant"])
+    def questionnaire(body: QuestionnaireRequest, token: str = Depends(session_token)) -> SessionState:
+        """Answer the end-of-session questionnaire once (SAM, Likert items, comments); phase becomes done.
+
+        A resend returns the state with the stored answer and changes nothing.
+        """
+        return service.questionnaire(token, body)
+
+    @app.get("/healthz", include_in_schema=False)
+    def healthz() -> dict[str, str]:
+        return {"status": "ok"}
+
+
+# WebSocket -------------------------------------------------------------------------------------
+
+def _websocket_route(app: FastAPI, service: LiveService, max_image_bytes: int) -> None:
+    max_message = (max_image_bytes * 4) // 3 + BODY_OVERHEAD
+
+    @app.websocket("/ws/session")
+    async def ws_session(websocket: WebSocket, token: str = Query("")) -> None:
+        """JSON messages ``give``/``state``/``consent``/``questionnaire`` with the HTTP API's bodies."""
+        await websocket.accept()
+        try:
+            await run_in_threadpool(service.state, token)
+        except ApiError as error:
+            await websocket.send_json({"type": "error", "status": error.status, "detail": error.detail})
+            await websocket.close(code=4000 + error.status)
+            return
+        while True:
+            message = await websocket.receive()
+            if message["type"] == "websocket.disconnect":
+                return
+            reply = await _ws_reply(service, token, message, max_message)
+            await websocket.send_json(reply)
+
+
+async def _ws_reply(service: LiveService, token: str, message: dict[str, Any], max_message: int) -> dict[str, Any]:
+    text = message.get("text")
+    ref: Any = None
+    try:
+        if text is None:
+            raise ApiError(422, "send JSON text frames")
+        if len(text) > max_message:
+            raise ApiError(413, f"message larger than {max_message} bytes")
+        try:
+            body = json.loads(text)
+        except json.JSONDecodeError:
+            raise ApiError(422, "message is not valid JSON") from None
+        if not isinstance(body, dict):
+            raise ApiError(422, 'message must be a JSON object with a "type"')
+        ref = body.pop("id", None)
+        reply = await run_in_threadpool(_ws_dispatch, service, token, body)
+    except ApiError as error:
+        reply = {"type": "error", "status": error.status, "detail": error.detail}
+    except Exception:  # never a traceback to a participant
+        log.exception("websocket message failed")
+        reply = {"type": "error", "status": 500, "detail": "internal server error"}
+    if ref is not None:
+        reply["id"] = ref  # lets a client match replies to requests
+    return reply
+
+
+def _ws_dispatch(service: LiveService, token: str, body: dict[str, Any]) -> dict[str, Any]:
+    """One WebSocket request, answered exactly as its HTTP twin would be."""
+    kind = body.pop("type", None)
+    if kind == "give":
+        outcome = service.give(token, _validated(GiveRequest, body))
+        return {"type": "outcome", **outcome.model_dump(mode="json")}
+    if kind == "questionnaire":
+        state = service.questionnaire(token, _validated(QuestionnaireRequest, body))
+    elif kind in ("state", "consent"):
+        if body:
+            raise ApiError(422, f"{kind} takes no fields besides type and id")
+        state = service.state(token) if kind == "state" else service.consent(token)
+    else:
+        raise ApiError(422, 'unknown message type; use "give", "state", "consent" or "questionnaire"')
+    return {"type": "state", **state.model_dump(mode="json")}
+
+
+def _validated(model: Any, body: dict[str, Any]) -> Any:
+    try:
+        return model.model_validate(body)
+    except ValidationError as error:
+        raise ApiError(422, _validation_message(error.errors())) from None
+
+
+# Errors ----------------------------------------------------------------------------------------
+
+def _validation_message(errors: Any) -> str:
+    parts = []
+    for error in list(errors)[:5]:
+        where = ".".join(str(p) for p in error.get("loc", ()) if p not in ("body",)) or "body"
+        parts.append(f"{where}: {error.get('msg', 'invalid')}")
+    return "; ".join(parts)
+
+
+def _install_error_handlers(app: FastAPI) -> None:
+    @app.exception_handler(ApiError)
+    async def api_error(_request: Request, error: ApiError) -> JSONResponse:
+        return JSONResponse({"detail": error.detail}, status_code=error.status)
+
+    @app.exception_handler(RequestValidationError)
+    async def validation_error(_request: Request, error: RequestValidationError) -> JSONResponse:
+        return JSONResponse({"detail": _validation_message(error.errors())}, status_code=422)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def http_error(_request: Request, error: StarletteHTTPException) -> JSONResponse:
+        return JSONResponse({"detail": str(error.detail)}, status_code=error.status_code, headers=error.headers)
+
+    @app.exception_handler(Exception)
+    async def unexpected(_request: Request, _error: Exception) -> JSONResponse:
+        log.exception("request failed")
+        return JSONResponse({"detail": "internal server error"}, status_code=500)
+
+
+class BodyLimit:
+    """Refuse request bodies over ``max_bytes`` with 413 before they are read into memory."""
+
+    def __init__(self, app: ASGIApp, max_bytes: int):
+        self.app = app
+        self.max_bytes = max_bytes
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        length = dict(scope.get("headers") or []).get(b"content-length")
+        if length is not None and (not length.isdigit() or int(length) > self.max_bytes):
+            status = 413 if length.isdigit() else 400
+            detail = f"request body larger than {self.max_bytes} bytes" if status == 413 else "bad Content-Length"
+            return await JSONResponse({"detail": detail}, status_code=status)(scope, receive, send)
+        received = 0
+
+        async def limited() -> dict[str, Any]:
+            nonlocal received
+            message = await receive()
+            received += len(message.get("body", b""))
+            if received > self.max_bytes:  # chunked upload without a Content-Length
+                raise ApiError(413, f"request body larger than {self.max_bytes} bytes")
+            return message
+
+        await self.app(scope, limited, send)
+
+
+# Static web app --------------------------------------------------------------------------------
+
+NOT_BUILT = """<!doctype html><html lang="en"><head><meta charset="utf-8"><title>BabbleLab</title></head>
+<body><main><h1>BabbleLab</h1><p>web app not built; run make run</p></main></body></html>"""
+
+
+def _static_routes(app: FastAPI, static_dir: Path) -> None:
+    @app.get("/", include_in_schema=False)
+    def root() -> RedirectResponse:
+        return RedirectResponse("/app/")
+
+    if (static_dir / "index.html").is_file():
+        app.mount("/app", StaticFiles(directory=static_dir, html=True), name="app")
+        return
+
+    @app.get("/app", include_in_schema=False)
+    @app.get("/app/{path:path}", include_in_schema=False)
+    def not_built(path: str = "") -> HTMLResponse:
+        return HTMLResponse(NOT_BUILT)

@@ -1,0 +1,412 @@
+"""Live sessions: the participant operations over the durable event log.
+
+Every operation runs in one database transaction: find the session by its token's hash,
+bring the in-memory engine up to the stored log, act, insert the new events, commit,
+and only then build the reply. The in-memory ``Session`` is a cache of the fold over
+the log; it is taken out of the cache for the duration of an operation (so two threads
+never mutate one object) and put back only after a successful commit. A unique
+violation on (session_id, seq) means another request or process got there first: we
+roll back, reload from the log, and answer from it.
+"""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import hashlib
+import logging
+import secrets
+import threading
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass
+from datetime import timezone
+from typing import Any, TypeVar
+
+from sqlalchemy import Engine, select
+from sqlalchemy.exc import IntegrityError, OperationalError
+from sqlalchemy.orm import Session as DBSession
+
+from babblelab.session import Event, GiveError, QuestionnaireError, Session, SessionOver, StaleIteration
+from babblelab.store import repo
+from babblelab.store.db import read_only_factory, session_factory
+from babblelab.store.models import EventRow, SessionRow, StudyRow, utcnow
+from babblelab.study import Study, parse_study
+from babblelab.study.config import LIKERT_ITEMS
+from babblelab.server.schemas import (
+    GiveRequest,
+    GiveResponse,
+    JoinResponse,
+    LikertItem,
+    ObjectInfo,
+    Prompt,
+    QuestionnaireFlags,
+    QuestionnaireRequest,
+    SessionState,
+    StudyInfo,
+)
+
+log = logging.getLogger("babblelab.server")
+T = TypeVar("T")
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+DEFAULT_MAX_IMAGE_BYTES = 2 * 1024 * 1024
+ATTEMPTS = 4  # a conflicting insert is retried against the reloaded log this many times
+
+
+class ApiError(Exception):
+    """An answer to bad input: becomes ``{"detail": message}`` with ``status``."""
+
+    def __init__(self, status: int, detail: str):
+        super().__init__(detail)
+        self.status = status
+        self.detail = detail
+
+
+def word_audio_url(word: str) -> str:
+    return f"/api/audio/word/{word}.wav"
+
+
+def sound_url(sound: str) -> str:
+    return f"/api/audio/feedback/{sound}.wav"
+
+
+class SessionCache:
+    """LRU of engine sessions by id. ``take`` removes: the taker owns the object until ``put``."""
+
+    def __init__(self, capacity: int = 5000):
+        self._items: OrderedDict[str, Session] = OrderedDict()
+        self._lock = threading.Lock()
+        self._capacity = capacity
+
+    def take(self, session_id: str) -> Session | None:
+        with self._lock:
+            return self._items.pop(session_id, None)
+
+    def put(self, session_id: str, session: Session) -> None:
+        with self._lock:
+            self._items[session_id] = session
+            self._items.move_to_end(session_id)
+            while len(self._items) > self._capacity:
+                self._items.popitem(last=False)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._items.clear()
+
+
+@dataclass
+class Context:
+    """What an operation sees: its open transaction, the session row and the up-to-date engine."""
+
+    db: DBSession
+    row: SessionRow
+    study: Study
+    engine: Session
+
+
+class LiveService:
+    def __init__(self, engine: Engine, max_image_bytes: int = DEFAULT_MAX_IMAGE_BYTES, cache_size: int = 1000):
+        self.engine = engine
+        self.write = session_factory(engine)
+        self.read = read_only_factory(engine)
+        self.max_image_bytes = max_image_bytes
+        self.cache = SessionCache(cache_size)
+        self._studies: dict[int, Study] = {}
+        self._studies_lock = threading.Lock()
+
+    # Studies ----------------------------------------------------------------------------------
+
+    def study_of(self, row: StudyRow) -> Study:
+        """Parsed study config; studies are immutable once created, so parse once per process."""
+        with self._studies_lock:
+            study = self._studies.get(row.id)
+        if study is None:
+            study = parse_study(row.config_toml, source=f"study {row.slug}")
+            with self._studies_lock:
+                self._studies[row.id] = study
+        return study
+
+    # Operations -------------------------------------------------------------------------------
+
+    def join(self, slug: str, pilot: bool, invite: str | None) -> JoinResponse:
+        def attempt() -> tuple[JoinResponse, str, Session | None]:
+            with self.write() as db, db.begin():
+                study_row = repo.study_by_slug(db, slug, for_update=True)
+                if study_row is None:
+                    raise ApiError(404, f"no study {slug!r}")
+                study = self.study_of(study_row)
+                if invite is not None:
+                    participant = repo.participant_by_invite(db, study_row, invite)
+                    if participant is None:
+                        raise ApiError(404, "unknown invite code for this study")
+                    unfinished = repo.unfinished_session(db, participant.id)
+                    if unfinished is not None:  # the personal link reopened: resume, with a fresh token
+                        token = repo.resume_token(db, unfinished)
+                        return JoinResponse(session_token=token, session_id=unfinished.id), unfinished.id, None
+                else:
+                    participant = repo.new_participant(db, study_row, pilot)
+                new = repo.open_session(db, study_row, study, participant)
+                engine = Session.start(study, condition=new.row.condition, seed=new.row.seed,
+                                       session_index=new.row.session_index)
+                repo.append_events(db, new.row.id, engine.events)
+                return JoinResponse(session_token=new.token, session_id=new.row.id), new.row.id, engine
+
+        reply, session_id, engine = self._retry(attempt)
+        if engine is not None:
+            self.cache.put(session_id, engine)
+        return reply
+
+    def state(self, token: str) -> SessionState:
+        return self._operate(token, lambda ctx: self._state(ctx), write=False)
+
+    def consent(self, token: str) -> SessionState:
+        def op(ctx: Context) -> SessionState:
+            if not _has(ctx.engine, "consent_given"):
+                self._commit_new(ctx, lambda: ctx.engine.consent())
+            return self._state(ctx)
+
+        return self._operate(token, op, write=True)
+
+    def give(self, token: str, request: GiveRequest) -> GiveResponse:
+        image = self._decode_image(request.image)  # before any transaction: bad bytes change nothing
+
+        def op(ctx: Context) -> GiveResponse:
+            stored = outcome_reply(ctx.engine.events, request.iteration)
+            if stored is not None:
+                return stored  # a resend: answered from the log, nothing applied
+            self._check_can_give(ctx, request)
+            reaction = request.reaction_time_ms
+            if reaction is None:
+                reaction = self._server_reaction_time(ctx)
+
+            def apply() -> None:
+                try:
+                    ctx.engine.give(request.object, iteration=request.iteration, image=image,
+                                    reaction_time_ms=reaction)
+                except (StaleIteration, SessionOver) as error:
+                    raise ApiError(409, str(error)) from None
+                except GiveError as error:  # unknown object, rejected image
+                    raise ApiError(422, str(error)) from None
+
+            new = self._commit_new(ctx, apply, image=image)
+            if ctx.engine.ended:
+                ctx.row.ended_at = utcnow()
+                ctx.row.completion_code = secrets.token_hex(4).upper()
+                ctx.row.status = "questionnaire" if _asks_questionnaire(ctx.study) else "done"
+            reply = outcome_reply(ctx.engine.events, request.iteration)
+            if reply is None:  # the engine broke its contract; refuse rather than guess
+                raise RuntimeError(f"give appended {[e.type for e in new]} without an outcome")
+            return reply
+
+        return self._operate(token, op, write=True)
+
+    def questionnaire(self, token: str, request: QuestionnaireRequest) -> SessionState:
+        def op(ctx: Context) -> SessionState:
+            if _has(ctx.engine, "questionnaire_answered"):
+                return self._state(ctx)  # once only: a resend gets the stored answer's state
+            if not ctx.engine.ended:
+                raise ApiError(409, "the questionnaire comes after the last trial")
+            answers = _questionnaire_answers(ctx.study, request)
+            def apply() -> None:
+                try:
+                    ctx.engine.answer_questionnaire(answers)
+                except QuestionnaireError as error:
+                    raise ApiError(422, str(error)) from None
+
+            self._commit_new(ctx, apply)
+            ctx.row.status = "done"
+            return self._state(ctx)
+
+        return self._operate(token, op, write=True)
+
+    # Machinery --------------------------------------------------------------------------------
+
+    def _operate(self, token: str, op: Callable[[Context], T], write: bool) -> T:
+        if not token:
+            raise ApiError(401, "missing session token (Authorization: Bearer <token>)")
+
+        def attempt() -> tuple[T, str, Session]:
+            factory = self.write if write else self.read
+            with factory() as db, db.begin():
+                row = repo.session_by_token(db, token, for_update=write)
+                if row is None:
+                    raise ApiError(401, "unknown session token")
+                study = self.study_of(repo.study_by_id(db, row.study_id))
+                engine = self._load(db, row, study)
+                # If op or the commit fails, the engine object may be ahead of the database,
+                # so it is simply not put back: the next request replays the log.
+                result = op(Context(db, row, study, engine))
+            return result, row.id, engine
+
+        result, session_id, engine = self._retry(attempt)
+        # The pictures are in the images table now; keeping them in the cached engine
+        # would only grow memory (a replay reloads them from the database).
+        getattr(engine, "images", {}).clear()
+        self.cache.put(session_id, engine)
+        return result
+
+    def _retry(self, attempt: Callable[[], T]) -> T:
+        for number in range(ATTEMPTS):
+            try:
+                return attempt()
+            except IntegrityError:
+                # Another request or process appended first. Its commit is in the log now;
+                # the next attempt reloads from the log and answers from it.
+                log.info("append conflict, reloading from the log (attempt %d)", number + 1)
+            except OperationalError as error:
+                if not _is_transient(error) or number == ATTEMPTS - 1:
+                    raise
+                log.warning("transient database error, retrying: %s", error.orig)
+        raise ApiError(409, "the session changed concurrently too many times; fetch the state and retry")
+
+    def _load(self, db: DBSession, row: SessionRow, study: Study) -> Session:
+        """The cached engine if it holds exactly the stored log, else a replay of the log."""
+        cached = self.cache.take(row.id)
+        stored = repo.last_seq(db, row.id) + 1
+        if cached is not None and len(cached.events) == stored:
+            return cached
+        rows = repo.events_of(db, row.id)
+        events = [Event(seq=e.seq, type=e.type, data=e.data) for e in rows]
+        return Session.replay(study, events, images=repo.images_for(db, rows))
+
+    def _commit_new(self, ctx: Context, apply: Callable[[], Any], image: bytes | None = None) -> list[Event]:
+        """Run an engine step and stage its new events (and image) in the open transaction."""
+        before = len(ctx.engine.events)
+        apply()
+        new = ctx.engine.events[before:]
+        for event in new:
+            view = event.data.get("view") if event.type == "object_given" else None
+            if image is not None and isinstance(view, dict) and view.get("sha256"):
+                repo.store_image(ctx.db, view["sha256"], image)
+        repo.append_events(ctx.db, ctx.row.id, new)
+        return new
+
+    def _check_can_give(self, ctx: Context, request: GiveRequest) -> None:
+        if not _has(ctx.engine, "consent_given"):
+            raise ApiError(409, "consent first: POST /api/session/consent")
+        prompt = ctx.engine.prompt
+        if ctx.engine.ended or prompt is None:
+            raise ApiError(409, f"the session has ended; iteration {request.iteration} was never prompted")
+        if request.iteration != prompt.iteration:
+            raise ApiError(409, f"iteration {request.iteration} is not the pending one; the pending iteration is {prompt.iteration}")
+        if request.object not in {o.id for o in ctx.study.objects}:
+            known = ", ".join(o.id for o in ctx.study.objects)
+            raise ApiError(422, f"unknown object {request.object!r}; objects are {known}")
+
+    def _server_reaction_time(self, ctx: Context) -> float | None:
+        """Time since the pending prompt was stored (includes playback and network)."""
+        babbled = [e for e in ctx.engine.events if e.type == "babbled"]
+        if not babbled:
+            return None
+        at = ctx.db.scalar(select(EventRow.at).where(EventRow.session_id == ctx.row.id, EventRow.seq == babbled[-1].seq))
+        if at is None:
+            return None
+        return round((utcnow() - at.astimezone(timezone.utc)).total_seconds() * 1000.0, 1)
+
+    def _decode_image(self, text: str | None) -> bytes | None:
+        if text is None or text == "":
+            return None
+        if text.startswith("data:"):
+            header, _, text = text.partition(",")
+            if header.lower() != "data:image/png;base64":
+                raise ApiError(422, "image must be a PNG: data:image/png;base64,…")
+        if len(text) > (self.max_image_bytes * 4) // 3 + 4:
+            raise ApiError(413, f"image is larger than {self.max_image_bytes} bytes")
+        try:
+            data = base64.b64decode(text, validate=True)
+        except (binascii.Error, ValueError):
+            raise ApiError(422, "image is not valid base64") from None
+        if not data.startswith(PNG_SIGNATURE):
+            raise ApiError(422, "image is not a PNG")
+        return data
+
+    def _state(self, ctx: Context) -> SessionState:
+        engine, study = ctx.engine, ctx.study
+        phase = _phase(engine, study)
+        prompt = engine.prompt if not engine.ended else None
+        outcomes = [e for e in engine.events if e.type == "outcome"]
+        last = outcome_reply(engine.events, outcomes[-1].data["iteration"]) if outcomes else None
+        if prompt is not None:
+            iteration = prompt.iteration
+        else:
+            iteration = outcomes[-1].data["iteration"] if outcomes else 0
+        return SessionState(
+            session_id=ctx.row.id,
+            study=study_info(study),
+            consented=_has(engine, "consent_given"),
+            phase=phase,
+            iteration=iteration,
+            prompt=Prompt(iteration=prompt.iteration, word=prompt.word, audio_url=word_audio_url(prompt.word)) if prompt else None,
+            last_outcome=last,
+            completion_code=ctx.row.completion_code if phase == "done" else None,
+        )
+
+
+# Pure helpers ---------------------------------------------------------------------------------
+
+def outcome_reply(events: list[Event], iteration: int) -> GiveResponse | None:
+    """The reply to a give for ``iteration``, rebuilt from the log (None if not answered)."""
+    outcome = next((e for e in events if e.type == "outcome" and e.data.get("iteration") == iteration), None)
+    if outcome is None:
+        return None
+    after = [e for e in events if e.seq > outcome.seq]
+    babbled = next((e for e in after if e.type == "babbled" and e.data.get("iteration") == iteration + 1), None)
+    ended = babbled is None and any(e.type == "session_ended" for e in after)
+    next_prompt = None
+    if babbled is not None:
+        word = babbled.data["word"]
+        next_prompt = Prompt(iteration=iteration + 1, word=word, audio_url=word_audio_url(word))
+    data = outcome.data
+    return GiveResponse(iteration=iteration, reward=int(data["reward"]), expression=data["expression"],
+                        sound_url=sound_url(data.get("sound") or data["expression"]), next=next_prompt, ended=ended)
+
+
+def study_info(study: Study) -> StudyInfo:
+    q = study.questionnaires
+    return StudyInfo(
+        slug=study.slug, title=study.title,
+        consent_text=study.texts.consent, instructions_text=study.texts.instructions, debrief_text=study.texts.debrief,
+        caption=study.ui.caption,
+        objects=[ObjectInfo(id=o.id, label=o.label, key=o.key) for o in study.objects],
+        questionnaires=QuestionnaireFlags(sam=q.sam, likert=q.likert, godspeed=q.godspeed, comments=q.comments),
+        likert_items=[LikertItem(id=k, text=v) for k, v in LIKERT_ITEMS.items()] if q.likert else [],
+    )
+
+
+def _has(engine: Session, event_type: str) -> bool:
+    return any(e.type == event_type for e in engine.events)
+
+
+def _asks_questionnaire(study: Study) -> bool:
+    q = study.questionnaires
+    return q.sam or q.likert or q.comments or q.godspeed
+
+
+def _phase(engine: Session, study: Study) -> str:
+    if not engine.ended:
+        return "trial"
+    if _asks_questionnaire(study) and not _has(engine, "questionnaire_answered"):
+        return "questionnaire"
+    return "done"
+
+
+def _questionnaire_answers(study: Study, request: QuestionnaireRequest) -> dict[str, Any]:
+    q = study.questionnaires
+    if q.sam and request.sam is None:
+        raise ApiError(422, "sam: the Self-Assessment Manikin answers are required (valence, arousal, dominance)")
+    if q.likert and request.likert is None:
+        raise ApiError(422, "likert: the five Likert answers are required")
+    return {
+        "sam": request.sam.model_dump() if request.sam else None,
+        "likert": request.likert.model_dump() if request.likert else None,
+        "comments": request.comments,
+    }
+
+
+def _is_transient(error: OperationalError) -> bool:
+    text = str(error.orig).lower()
+    return "database is locked" in text or "deadlock" in text or "could not serialize" in text
+
+
+def image_sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()

@@ -1,0 +1,190 @@
+"""Typed request and response bodies of the participant and admin APIs.
+
+The field names are the contract with the web app (docs/api.md); change them there first.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+Score = Annotated[int, Field(ge=1, le=5, description="1 to 5")]
+
+
+class _Body(BaseModel):
+    # Unknown keys are refused: a misspelt field must be a 422, not silently ignored.
+    model_config = ConfigDict(extra="forbid")
+
+
+# Participant API -------------------------------------------------------------------------------
+
+class JoinRequest(_Body):
+    invite: str | None = Field(None, max_length=200, description="Code of a personal link created by an admin.")
+
+
+class JoinResponse(BaseModel):
+    session_token: str = Field(description="Bearer token of the new session (≥128 bits); keep it secret.")
+    session_id: str
+    condition_hidden: Literal[True] = Field(True, description="The condition is never sent to the participant.")
+
+
+class ObjectInfo(BaseModel):
+    id: str
+    label: str
+    key: str = Field(description="Keyboard key that gives this object.")
+
+
+class LikertItem(BaseModel):
+    id: str
+    text: str
+
+
+class QuestionnaireFlags(BaseModel):
+    sam: bool
+    likert: bool
+    godspeed: bool
+    comments: bool
+
+
+class StudyInfo(BaseModel):
+    slug: str
+    title: str
+    consent_text: str
+    instructions_text: str
+    debrief_text: str
+    caption: bool = Field(description="Show the babbled word as a caption.")
+    objects: list[ObjectInfo]
+    questionnaires: QuestionnaireFlags
+    likert_items: list[LikertItem]
+
+
+class Prompt(BaseModel):
+    iteration: int = Field(description="Trial number, from 1.")
+    word: str
+    audio_url: str
+
+
+class GiveResponse(BaseModel):
+    iteration: int
+    reward: int = Field(description="+1 when the object satisfied the robot's need, else -1.")
+    expression: str
+    sound_url: str
+    next: Prompt | None = Field(description="The next prompt, or null when the session has ended.")
+    ended: bool
+
+
+class SessionState(BaseModel):
+    session_id: str
+    study: StudyInfo
+    consented: bool
+    phase: Literal["trial", "questionnaire", "done"]
+    iteration: int = Field(description="The pending iteration, or the last one once the trials have ended (0 before any).")
+    prompt: Prompt | None
+    last_outcome: GiveResponse | None
+    completion_code: str | None = Field(description="Shown once the phase is done.")
+
+
+class ConsentRequest(_Body):
+    pass
+
+
+class GiveRequest(_Body):
+    iteration: int = Field(ge=-(2**31), le=2**31 - 1, description="The pending prompt's iteration.")
+    object: str = Field(min_length=1, max_length=64, description="Id of the object given.")
+    image: str | None = Field(None, description="Optional base64 PNG (or a data: URL) of the robot's view.")
+    reaction_time_ms: float | None = Field(
+        None, ge=0, le=86_400_000,
+        description="Optional client-measured time from the prompt to the choice; else measured by the server.",
+    )
+
+
+class SamAnswers(_Body):
+    valence: Score
+    arousal: Score
+    dominance: Score
+
+
+class LikertAnswers(_Body):
+    reaction_wanted: Score
+    visual_wanted: Score
+    audible_wanted: Score
+    response_unwanted: Score
+    appearance: Score
+
+
+class QuestionnaireRequest(_Body):
+    sam: SamAnswers | None = Field(None, description="Self-Assessment Manikin (required when the study asks it).")
+    likert: LikertAnswers | None = Field(None, description="The five items of the paper's Table 1 (required when asked).")
+    comments: str = Field("", max_length=5000)
+
+
+class ErrorResponse(BaseModel):
+    detail: str
+
+
+# Admin API -------------------------------------------------------------------------------------
+
+class LoginRequest(_Body):
+    username: str = Field(min_length=1, max_length=100)
+    password: str = Field(min_length=1, max_length=1000)
+
+
+class LoginResponse(BaseModel):
+    token: str
+    token_type: Literal["bearer"] = "bearer"
+    expires_at: datetime
+
+
+class StudySummary(BaseModel):
+    slug: str
+    title: str
+    created_at: datetime
+    conditions: list[str]
+    sessions: int
+    ended: int
+    pilot: int
+
+
+class SessionSummary(BaseModel):
+    session_id: str
+    participant: str
+    condition: str
+    pilot: bool
+    status: str
+    session_index: int
+    iterations: int
+    created_at: datetime
+    ended_at: datetime | None
+
+
+class EventOut(BaseModel):
+    seq: int
+    type: str
+    data: dict[str, Any]
+    at: datetime
+
+
+class SessionDetail(SessionSummary):
+    study: str
+    seed: int
+    events: list[EventOut]
+    robot: dict[str, Any] = Field(description="Replayed robot state (Session.snapshot()).")
+    robot_digest: str
+
+
+class InviteRequest(_Body):
+    count: int = Field(1, ge=1, le=500)
+    label: str = Field("", max_length=200)
+    pilot: bool = False
+
+
+class InviteOut(BaseModel):
+    participant: str
+    code: str = Field(description="Shown only now; only its hash is stored.")
+    join_url: str
+
+
+class InviteResponse(BaseModel):
+    invites: list[InviteOut]

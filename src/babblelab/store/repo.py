@@ -1,0 +1,284 @@
+"""The repository layer: every query the server and the CLI make, in one place.
+
+Functions take an open SQLAlchemy session and never commit: the caller owns the
+transaction, so "append the events, then commit, then reply" stays visible at the
+call site.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import secrets
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from datetime import datetime, timedelta, timezone
+from typing import Any
+
+from argon2 import PasswordHasher
+from argon2.exceptions import InvalidHashError, VerificationError
+from sqlalchemy import func, select
+from sqlalchemy.dialects.postgresql import insert as pg_insert
+from sqlalchemy.dialects.sqlite import insert as sqlite_insert
+from sqlalchemy.orm import Session as DBSession
+
+from babblelab.errors import UserError
+from babblelab.store.allocation import condition_for, session_seed
+from babblelab.store.models import (
+    AdminRow,
+    AdminTokenRow,
+    EventRow,
+    ImageRow,
+    InviteRow,
+    ParticipantRow,
+    SessionRow,
+    StudyRow,
+    utcnow,
+)
+
+ADMIN_TOKEN_LIFETIME = timedelta(hours=12)
+_hasher = PasswordHasher()  # argon2id with the library's maintained default parameters
+# Verified against when the username is unknown, so a login takes as long either way.
+_DUMMY_HASH = _hasher.hash(secrets.token_urlsafe(16))
+
+
+def hash_token(token: str) -> str:
+    """Tokens are stored only as SHA-256: they carry ≥128 bits, so no slow hash is needed."""
+    return hashlib.sha256(token.encode("utf-8")).hexdigest()
+
+
+def new_token() -> str:
+    return secrets.token_urlsafe(32)  # 256 bits
+
+
+def _new_id(prefix: str, nbytes: int) -> str:
+    return f"{prefix}-{secrets.token_hex(nbytes)}"
+
+
+# Studies --------------------------------------------------------------------------------------
+
+def create_study(db: DBSession, study: Any, toml_text: str) -> tuple[StudyRow, bool]:
+    """Insert a study; re-creating the identical file is a no-op. Returns (row, created)."""
+    existing = study_by_slug(db, study.slug)
+    config = study.model_dump(mode="json")
+    if existing is not None:
+        if existing.config_json == config:
+            return existing, False
+        raise UserError(f"a different study with slug {study.slug!r} already exists; choose another slug")
+    row = StudyRow(slug=study.slug, title=study.title, config_toml=toml_text, config_json=config,
+                   seed=study.seed, next_allocation=0, next_pilot_allocation=0, created_at=utcnow())
+    db.add(row)
+    db.flush()
+    return row, True
+
+
+def study_by_slug(db: DBSession, slug: str, for_update: bool = False) -> StudyRow | None:
+    query = select(StudyRow).where(StudyRow.slug == slug)
+    if for_update:
+        query = query.with_for_update()
+    return db.scalars(query).first()
+
+
+def list_studies(db: DBSession) -> list[StudyRow]:
+    return list(db.scalars(select(StudyRow).order_by(StudyRow.created_at, StudyRow.id)))
+
+
+def study_by_id(db: DBSession, study_id: int) -> StudyRow:
+    return db.get_one(StudyRow, study_id)
+
+
+def session_counts(db: DBSession, study_id: int) -> dict[str, int]:
+    rows = db.execute(
+        select(SessionRow.pilot, SessionRow.status, func.count())
+        .where(SessionRow.study_id == study_id).group_by(SessionRow.pilot, SessionRow.status)
+    )
+    counts = {"sessions": 0, "ended": 0, "pilot": 0}
+    for pilot, status, n in rows:
+        counts["sessions"] += n
+        counts["pilot"] += n if pilot else 0
+        counts["ended"] += n if status == "ended" else 0
+    return counts
+
+
+# Participants and sessions ---------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class NewSession:
+    row: SessionRow
+    token: str  # shown once, to the participant; only its hash is stored
+
+
+def allocate(db: DBSession, study_row: StudyRow, study: Any, pilot: bool) -> tuple[int, str]:
+    """Take the next allocation index (the study row is locked by the caller) and its condition."""
+    if pilot:
+        index = study_row.next_pilot_allocation
+        study_row.next_pilot_allocation = index + 1
+    else:
+        index = study_row.next_allocation
+        study_row.next_allocation = index + 1
+    names = [c.name for c in study.conditions]
+    condition = condition_for(index, study_row.seed, names, study.allocation.method,
+                              study.allocation.block_size, pilot=pilot)
+    return index, condition
+
+
+def new_participant(db: DBSession, study_row: StudyRow, pilot: bool) -> ParticipantRow:
+    # 40 random bits: short enough to read aloud, and the primary key catches the rare clash.
+    row = ParticipantRow(id=_new_id("P", 5), study_id=study_row.id, pilot=pilot, created_at=utcnow())
+    db.add(row)
+    db.flush()
+    return row
+
+
+def open_session(db: DBSession, study_row: StudyRow, study: Any, participant: ParticipantRow) -> NewSession:
+    """Allocate (on first join) and create a session row for ``participant``; the caller starts the engine."""
+    if participant.condition is None:
+        participant.allocation_index, participant.condition = allocate(db, study_row, study, participant.pilot)
+    session_index = db.scalar(select(func.count()).where(SessionRow.participant_id == participant.id)) or 0
+    token = new_token()
+    row = SessionRow(
+        id=_new_id("S", 8), study_id=study_row.id, participant_id=participant.id,
+        condition=participant.condition,
+        seed=session_seed(study_row.seed, participant.allocation_index or 0, session_index, participant.pilot),
+        session_index=session_index, pilot=participant.pilot, token_hash=hash_token(token),
+        status="active", created_at=utcnow(),
+    )
+    db.add(row)
+    db.flush()
+    return NewSession(row, token)
+
+
+def resume_token(db: DBSession, row: SessionRow) -> str:
+    """Issue a fresh token for an unfinished session (personal link opened on a new device)."""
+    token = new_token()
+    row.token_hash = hash_token(token)
+    db.flush()
+    return token
+
+
+def session_by_token(db: DBSession, token: str, for_update: bool = False) -> SessionRow | None:
+    query = select(SessionRow).where(SessionRow.token_hash == hash_token(token))
+    if for_update:
+        query = query.with_for_update()  # PostgreSQL: serialise writers of one session across processes
+    return db.scalars(query).first()
+
+
+def session_by_id(db: DBSession, session_id: str) -> SessionRow | None:
+    return db.get(SessionRow, session_id)
+
+
+def sessions_of_study(db: DBSession, study_id: int, include_pilot: bool = True) -> list[SessionRow]:
+    query = select(SessionRow).where(SessionRow.study_id == study_id)
+    if not include_pilot:
+        query = query.where(SessionRow.pilot.is_(False))
+    return list(db.scalars(query.order_by(SessionRow.created_at, SessionRow.id)))
+
+
+def unfinished_session(db: DBSession, participant_id: str) -> SessionRow | None:
+    query = (select(SessionRow).where(SessionRow.participant_id == participant_id, SessionRow.status == "active")
+             .order_by(SessionRow.session_index.desc()))
+    return db.scalars(query).first()
+
+
+# Invites (personal links) ----------------------------------------------------------------------
+
+def create_invite(db: DBSession, study_row: StudyRow, label: str = "", pilot: bool = False) -> tuple[str, ParticipantRow]:
+    code = secrets.token_urlsafe(16)  # 128 bits: a personal link is as good as a password
+    participant = new_participant(db, study_row, pilot)
+    db.add(InviteRow(code_hash=hash_token(code), study_id=study_row.id, participant_id=participant.id,
+                     label=label, created_at=utcnow()))
+    db.flush()
+    return code, participant
+
+
+def participant_by_invite(db: DBSession, study_row: StudyRow, code: str) -> ParticipantRow | None:
+    invite = db.get(InviteRow, hash_token(code))
+    if invite is None or invite.study_id != study_row.id:
+        return None
+    return db.get(ParticipantRow, invite.participant_id, with_for_update=True)
+
+
+# Events and images -----------------------------------------------------------------------------
+
+def last_seq(db: DBSession, session_id: str) -> int:
+    """Highest stored seq of a session, -1 when it has none."""
+    value = db.scalar(select(func.max(EventRow.seq)).where(EventRow.session_id == session_id))
+    return -1 if value is None else int(value)
+
+
+def events_of(db: DBSession, session_id: str) -> list[EventRow]:
+    return list(db.scalars(select(EventRow).where(EventRow.session_id == session_id).order_by(EventRow.seq)))
+
+
+def append_events(db: DBSession, session_id: str, events: Iterable[Any], at: datetime | None = None) -> list[EventRow]:
+    """Insert engine events; a clash on (session_id, seq) raises IntegrityError at flush."""
+    at = at or utcnow()
+    rows = [EventRow(session_id=session_id, seq=e.seq, type=e.type, data=dict(e.data), at=at) for e in events]
+    db.add_all(rows)
+    db.flush()
+    return rows
+
+
+def store_image(db: DBSession, sha256: str, data: bytes, media_type: str = "image/png") -> None:
+    """Content-addressed insert; two sessions sending the same picture race harmlessly."""
+    values = {"sha256": sha256, "data": data, "media_type": media_type, "created_at": utcnow()}
+    dialect = db.get_bind().dialect.name
+    insert = pg_insert if dialect == "postgresql" else sqlite_insert
+    db.execute(insert(ImageRow).values(**values).on_conflict_do_nothing(index_elements=["sha256"]))
+
+
+def images_for(db: DBSession, events: Sequence[EventRow]) -> dict[str, bytes]:
+    wanted = {((e.data.get("view") or {}).get("sha256")) for e in events if e.type == "object_given"}
+    wanted.discard(None)
+    if not wanted:
+        return {}
+    return dict(db.execute(select(ImageRow.sha256, ImageRow.data).where(ImageRow.sha256.in_(wanted))).tuples())
+
+
+# Admins ----------------------------------------------------------------------------------------
+
+def create_admin(db: DBSession, username: str, password: str) -> AdminRow:
+    username = username.strip()
+    if not username or len(username) > 100:
+        raise UserError("username must be 1 to 100 characters")
+    if len(password) < 10:
+        raise UserError("password must be at least 10 characters")
+    if db.scalars(select(AdminRow).where(AdminRow.username == username)).first() is not None:
+        raise UserError(f"admin {username!r} already exists")
+    row = AdminRow(username=username, password_hash=_hasher.hash(password), created_at=utcnow())
+    db.add(row)
+    db.flush()
+    return row
+
+
+def verify_admin(db: DBSession, username: str, password: str) -> AdminRow | None:
+    row = db.scalars(select(AdminRow).where(AdminRow.username == username)).first()
+    try:
+        _hasher.verify(row.password_hash if row else _DUMMY_HASH, password)
+    except (VerificationError, InvalidHashError):
+        return None
+    if row is None:
+        return None
+    if _hasher.check_needs_rehash(row.password_hash):
+        row.password_hash = _hasher.hash(password)  # upgrade parameters as the library's defaults move on
+    return row
+
+
+def issue_admin_token(db: DBSession, admin: AdminRow) -> tuple[str, datetime]:
+    token = new_token()
+    expires = utcnow() + ADMIN_TOKEN_LIFETIME
+    db.add(AdminTokenRow(token_hash=hash_token(token), admin_id=admin.id, created_at=utcnow(), expires_at=expires))
+    db.flush()
+    return token, expires
+
+
+def admin_by_token(db: DBSession, token: str) -> AdminRow | None:
+    row = db.get(AdminTokenRow, hash_token(token))
+    if row is None or row.expires_at <= datetime.now(timezone.utc):
+        return None
+    return db.get(AdminRow, row.admin_id)
+
+
+def revoke_admin_token(db: DBSession, token: str) -> None:
+    row = db.get(AdminTokenRow, hash_token(token))
+    if row is not None:
+        db.delete(row)
