@@ -1,0 +1,2 @@
+class ImageError(ValueError): pass
+def decode_image(*a, **k): raise NotImplementedError

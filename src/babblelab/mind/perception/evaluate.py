@@ -1,0 +1,106 @@
+"""How well the visual system learns what objects are: train online on K views per class,
+test on the rest. Pure: the caller supplies the images (rendered or read from a folder).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from babblelab.images.render import OBJECT_IDS, rendered_view
+from babblelab.mind.perception.sift import PerceptionParams, SiftPerceiver, derive_seed
+
+_EVAL_VIEWS = 0xE7A1
+
+
+@dataclass(frozen=True)
+class _Object:
+    id: str
+    satisfies: str
+
+
+@dataclass(frozen=True)
+class _ClassStudy:
+    """A study whose needs are the image classes: the perceptron learns one output per class."""
+
+    needs: list[str]
+    objects: list[_Object]
+
+
+def rendered_dataset(classes: Sequence[str], views_per_class: int, seed: int) -> dict[str, list[np.ndarray]]:
+    """Fresh rendered views per class, from a seed stream no pre-training view uses."""
+    return {
+        name: [rendered_view(name, derive_seed(seed, _EVAL_VIEWS, c, k)) for k in range(views_per_class)]
+        for c, name in enumerate(classes)
+    }
+
+
+def split_train_test(images: Mapping[str, Sequence[np.ndarray]], train_per_class: int,
+                     seed: int) -> tuple[dict[str, list[np.ndarray]], dict[str, list[np.ndarray]]]:
+    """A seeded shuffle per class, then the first K views train and the rest test."""
+    if train_per_class < 0:
+        raise ValueError("train_per_class must be 0 or more")
+    rng = np.random.default_rng(derive_seed(seed, _EVAL_VIEWS))
+    train, test = {}, {}
+    for name, views in images.items():
+        if len(views) <= train_per_class:
+            raise ValueError(f"class {name!r} has {len(views)} images; it needs more than "
+                             f"--train-per-class {train_per_class} so some are left to test on")
+        order = rng.permutation(len(views))
+        train[name] = [views[i] for i in order[:train_per_class]]
+        test[name] = [views[i] for i in order[train_per_class:]]
+    return train, test
+
+
+def evaluate(images: Mapping[str, Sequence[np.ndarray]], train_per_class: int, seed: int,
+             params: PerceptionParams = PerceptionParams()) -> dict:
+    """Train one robot online (classes interleaved) on K views per class, test on the rest."""
+    classes = sorted(images)
+    if len(classes) < 2:
+        raise ValueError(f"need images of at least 2 object classes, got {len(classes)}")
+    train, test = split_train_test(images, train_per_class, seed)
+    study = _ClassStudy(needs=list(classes), objects=[_Object(c, c) for c in classes])
+    robot = SiftPerceiver(study, np.array([0]), seed, params)
+    timings: list[float] = []
+    for k in range(train_per_class):
+        for c, name in enumerate(classes):
+            ris = np.eye(len(classes))[c][None]
+            start = time.perf_counter()
+            robot.observe(np.array([0]), np.array([c]), [train[name][k]], ris)
+            timings.append(time.perf_counter() - start)
+    confusion = np.zeros((len(classes), len(classes) + 1), np.int64)  # last column: not informed
+    for c, name in enumerate(classes):
+        for view in test[name]:
+            start = time.perf_counter()
+            predicted = int(robot.classify(np.array([0]), [view])[0])
+            timings.append(time.perf_counter() - start)
+            confusion[c, predicted] += 1  # -1 lands in the last column
+    return _summary(classes, confusion, train_per_class, timings)
+
+
+def _summary(classes: list[str], confusion: np.ndarray, train_per_class: int, timings: list[float]) -> dict:
+    totals = confusion.sum(axis=1)
+    correct = np.diag(confusion[:, : len(classes)])
+    ms = np.asarray(timings) * 1000.0
+    return {
+        "perceiver": "sift",
+        "classes": classes,
+        "accuracy": float(correct.sum() / totals.sum()),
+        "per_class": {name: float(correct[c] / totals[c]) for c, name in enumerate(classes)},
+        "confusion": confusion[:, : len(classes)].tolist(),
+        "not_informed": {name: int(confusion[c, -1]) for c, name in enumerate(classes)},
+        "train_per_class": train_per_class,
+        "test_images": int(totals.sum()),
+        "ms_per_image_median": float(np.median(ms)) if len(ms) else None,
+        "ms_per_image_p95": float(np.percentile(ms, 95)) if len(ms) else None,
+    }
+
+
+def evaluate_rendered(train_per_class: int, seed: int, test_per_class: int = 30,
+                      params: PerceptionParams = PerceptionParams()) -> dict:
+    """``evaluate`` on freshly rendered views of the study objects."""
+    images = rendered_dataset(OBJECT_IDS, train_per_class + test_per_class, seed)
+    return evaluate(images, train_per_class, seed, params)

@@ -1,0 +1,200 @@
+"""The robot's visual system: SIFT → self-organising codebook → Widrow–Hoff perceptron.
+
+``SiftPerceiver`` keeps one independent visual system per session (a row per session id):
+its own copy of the codebook, which keeps adapting online, and its own perceptron weights.
+Every session of one seed and parameter set starts from the same pre-trained codebook (the
+robot's "visual development"), computed once per process.
+
+Everything here is a pure function of the seed and the observations: replaying the same
+observations in the same order rebuilds bit-identical weights (see ``state_digest``).
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from babblelab.images.render import OBJECT_IDS, generic_view, rendered_view
+from babblelab.mind.perception.features import SiftParams, sift_descriptors
+from babblelab.mind.perception.perceptron import initial_weights, internal_state_prediction, widrow_hoff
+from babblelab.mind.perception.som import SomParams, adapt_online, train_som, visual_features
+
+# Stream tags keep the random numbers of different purposes independent of each other.
+_DEVELOPMENT, _WEIGHTS, _TABLE = 0xDE7E10, 0x3E16475, 0x7AB1E
+
+
+@dataclass(frozen=True)
+class PerceptionParams:
+    """All the knobs of the visual system (every value is an assumption; see docs/perception.md)."""
+
+    sift: SiftParams = field(default_factory=SiftParams)
+    som: SomParams = field(default_factory=SomParams)
+    learning_rate: float = 0.5
+    """Widrow–Hoff ε. VF has length √2 (unit histogram plus bias 1), so ε·|VF|² = 1: one step
+    removes the whole prediction error on the view just seen, the fastest stable LMS step."""
+    weight_init_scale: float = 0.01
+
+
+def derive_seed(*parts: int) -> int:
+    """A 63-bit seed determined by ``parts``; different parts give unrelated seeds."""
+    state = np.random.SeedSequence([int(p) % 2**63 for p in parts]).generate_state(2, np.uint64)
+    return int(state[0] >> np.uint64(1))
+
+
+def table_view_seed(seed: int, session_id: int, object_index: int) -> int:
+    """Seed of the view of object ``object_index`` lying on the table in front of a session's robot."""
+    return derive_seed(seed, _TABLE, session_id, object_index)
+
+
+def _development_views(seed: int, count: int) -> list[np.ndarray]:
+    """What the robot saw while growing up: generic scenes and, unlabelled, the study objects."""
+    views = []
+    for k in range(count):
+        view_seed = derive_seed(seed, _DEVELOPMENT, k)
+        if k % 2 == 0:
+            views.append(generic_view(view_seed))
+        else:
+            views.append(rendered_view(OBJECT_IDS[(k // 2) % len(OBJECT_IDS)], view_seed))
+    return views
+
+
+@functools.lru_cache(maxsize=4)
+def pretrained_codebook(seed: int, params: PerceptionParams = PerceptionParams()) -> np.ndarray:
+    """The codebook after visual development; identical for every session of ``seed`` and ``params``."""
+    views = _development_views(seed, params.som.pretrain_views)
+    descriptors = np.vstack([sift_descriptors(view, params.sift) for view in views])
+    codebook = train_som(descriptors, params.som, np.random.default_rng(derive_seed(seed, _DEVELOPMENT)))
+    codebook.setflags(write=False)  # shared by every caller: copy before adapting
+    return codebook
+
+
+class SiftPerceiver:
+    """One SIFT visual system per session; rows are positions in ``session_ids``."""
+
+    name = "sift"
+    needs_views = True
+
+    def __init__(self, study, session_ids: np.ndarray, seed: int, params: PerceptionParams = PerceptionParams()):
+        self.params = params
+        self.seed = int(seed)
+        self.needs = list(study.needs)
+        self.object_ids = [obj.id for obj in study.objects]
+        self.session_ids = np.asarray(session_ids, dtype=np.int64).reshape(-1)
+        rows = len(self.session_ids)
+        units = params.som.units
+        self._codebooks = np.repeat(pretrained_codebook(self.seed, params)[None], rows, axis=0)
+        self._weights = np.stack([
+            initial_weights(np.random.default_rng(derive_seed(self.seed, _WEIGHTS, sid)), units + 1,
+                            len(self.needs), params.weight_init_scale)
+            for sid in self.session_ids
+        ]) if rows else np.zeros((0, units + 1, len(self.needs)))
+        self._observations = np.zeros(rows, np.int64)
+        # The table's views are rendered lazily (first stimulus()); their VFs are recomputed
+        # only for rows whose codebook has adapted since.
+        self._table_descriptors: list[list[np.ndarray]] | None = None
+        self._table_vf = np.zeros((rows, len(self.object_ids), units + 1))
+        self._table_seen = np.zeros((rows, len(self.object_ids)), bool)
+        self._table_stale = np.ones(rows, bool)
+
+    # ------------------------------------------------------------------ outputs
+
+    def stimulus(self) -> np.ndarray:
+        """s[row, i] = max over the objects on the table of clip(ISP_i, 0, 1)  (eq. 1's s_i)."""
+        self._refresh_table()
+        isp = np.einsum("rof,rfn->ron", self._table_vf, self._weights)
+        intensity = np.where(self._table_seen[..., None], np.clip(isp, 0.0, 1.0), 0.0)
+        if intensity.shape[1] == 0:
+            return np.zeros((len(self.session_ids), len(self.needs)))
+        return intensity.max(axis=1)
+
+    def observe(self, rows: np.ndarray, objects: np.ndarray, views: Sequence[np.ndarray | None],
+                ris: np.ndarray) -> np.ndarray:
+        """See each given view, predict the need it satisfies, then learn from the observed RIS.
+
+        Returns the predicted need index per given row (before learning), or -1 when the view
+        is missing or has no keypoints; such a row learns nothing.
+        """
+        rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+        ris = np.asarray(ris, dtype=float).reshape(len(rows), len(self.needs))
+        if len(views) != len(rows) or len(np.asarray(objects).reshape(-1)) != len(rows):
+            raise ValueError("observe needs one object, one view and one RIS row per given row")
+        predicted = np.full(len(rows), -1, np.int64)
+        for i, (row, view) in enumerate(zip(rows, views)):
+            predicted[i] = self._see_and_learn(int(row), view, ris[i])
+        return predicted
+
+    def classify(self, rows: np.ndarray, views: Sequence[np.ndarray | None]) -> np.ndarray:
+        """The predicted need per given row, without learning anything (-1 when not informed)."""
+        rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+        predicted = np.full(len(rows), -1, np.int64)
+        for i, (row, view) in enumerate(zip(rows, views)):
+            seen = self._look(int(row), view)
+            if seen is not None:
+                predicted[i] = int(np.argmax(internal_state_prediction(self._weights[row], seen[1])))
+        return predicted
+
+    def state_digest(self) -> str:
+        """sha256 over every learnt quantity (codebooks, weights, observation counts)."""
+        digest = hashlib.sha256()
+        for array in (self._codebooks, self._weights, self._observations):
+            digest.update(str(array.shape).encode())
+            digest.update(np.ascontiguousarray(array).tobytes())
+        return digest.hexdigest()
+
+    def state(self) -> dict[str, np.ndarray]:
+        """Copies of the learnt arrays, for saving a snapshot."""
+        return {"codebooks": self._codebooks.copy(), "weights": self._weights.copy(),
+                "observations": self._observations.copy()}
+
+    def load_state(self, state: dict[str, np.ndarray]) -> None:
+        """Restore a snapshot taken by ``state()`` from a perceiver built with the same arguments."""
+        for key, current in (("codebooks", self._codebooks), ("weights", self._weights),
+                             ("observations", self._observations)):
+            if np.shape(state[key]) != current.shape:
+                raise ValueError(f"snapshot {key} has shape {np.shape(state[key])}, expected {current.shape}")
+        self._codebooks = np.array(state["codebooks"], dtype=self._codebooks.dtype)
+        self._weights = np.array(state["weights"], dtype=float)
+        self._observations = np.array(state["observations"], dtype=np.int64)
+        self._table_stale[:] = True
+
+    # ------------------------------------------------------------------ internals
+
+    def _look(self, row: int, view: np.ndarray | None) -> tuple[np.ndarray, np.ndarray] | None:
+        """(descriptors, VF) of a view for one row, or None when the view informs nothing."""
+        if view is None:
+            return None
+        descriptors = sift_descriptors(view, self.params.sift)
+        if len(descriptors) == 0:
+            return None
+        return descriptors, visual_features(self._codebooks[row], descriptors, self.params.som.power)
+
+    def _see_and_learn(self, row: int, view: np.ndarray | None, ris: np.ndarray) -> int:
+        seen = self._look(row, view)
+        if seen is None:
+            return -1
+        descriptors, vf = seen
+        predicted = int(np.argmax(internal_state_prediction(self._weights[row], vf)))
+        self._weights[row] = widrow_hoff(self._weights[row], vf, ris, self.params.learning_rate)
+        self._codebooks[row] = adapt_online(self._codebooks[row], descriptors, int(self._observations[row]),
+                                            self.params.som)
+        self._observations[row] += 1
+        self._table_stale[row] = True
+        return predicted
+
+    def _refresh_table(self) -> None:
+        if self._table_descriptors is None:
+            self._table_descriptors = [
+                [sift_descriptors(rendered_view(obj, table_view_seed(self.seed, int(sid), k)), self.params.sift)
+                 for k, obj in enumerate(self.object_ids)]
+                for sid in self.session_ids
+            ]
+            self._table_seen = np.array([[len(d) > 0 for d in row] for row in self._table_descriptors],
+                                        bool).reshape(len(self.session_ids), len(self.object_ids))
+        for row in np.flatnonzero(self._table_stale):
+            for k, descriptors in enumerate(self._table_descriptors[row]):
+                self._table_vf[row, k] = visual_features(self._codebooks[row], descriptors, self.params.som.power)
+        self._table_stale[:] = False
