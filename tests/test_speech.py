@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import io
+import subprocess
+import sys
 import threading
 import wave
 from concurrent.futures import ThreadPoolExecutor
@@ -127,7 +129,7 @@ def test_different_words_give_different_audio():
 
 
 @pytest.mark.parametrize(
-    "bad", ["", "Nana", "na na", "nañá", "nana1", "../etc", "a" * 17, None, 42]
+    "bad", ["", "Nana", "na na", "nañá", "nana1", "nana\n", "../etc", "a" * 17, None, 42]
 )
 def test_invalid_words_are_rejected(bad, tmp_path):
     with pytest.raises(ValueError, match="invalid word|must be a string"):
@@ -173,6 +175,20 @@ def test_cache_survives_concurrent_use(tmp_path):
         assert served == {(tmp_path / f"{word}.wav").read_bytes()}
         assert read_wav(served.pop())[0].size > 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bebe.wav", "nana.wav", "wada.wav"]
+
+
+def test_cache_directory_shared_by_processes_holds_only_whole_files(tmp_path):
+    code = (
+        "import sys; from babblelab.bodies.speech import WordAudioCache;"
+        "c = WordAudioCache(sys.argv[1]); [c.get(w) for w in ('nana', 'wada', 'pada', 'mimi')]"
+    )
+    procs = [subprocess.Popen([sys.executable, "-c", code, str(tmp_path)]) for _ in range(3)]
+    assert [p.wait(timeout=30) for p in procs] == [0, 0, 0]
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["mimi.wav", "nana.wav", "pada.wav", "wada.wav"]  # no temp files left
+    for name in names:
+        x, rate = read_wav((tmp_path / name).read_bytes())
+        assert 0.2 <= len(x) / rate <= 2.0
 
 
 def test_unknown_voice_is_a_clear_error():
