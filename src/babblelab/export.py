@@ -1,0 +1,252 @@
+"""The tidy export shared by live studies and simulations (DESIGN §4, docs/contracts.md).
+
+Rows are built from event logs, whichever path wrote them, so a simulated study and a
+live one have one schema; simulated rows carry ``simulated = true``. Exports are
+pseudonymous: they hold participant and session pseudonyms, never tokens.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable
+
+from babblelab.session.events import Event
+from babblelab.session.metrics import summarize
+
+TRIAL_COLUMNS = ("study", "participant", "session", "condition", "feedback", "pilot", "simulated", "perception",
+                 "caregiver", "policy", "seed", "iteration", "need", "word", "p_word", "word_known", "object",
+                 "reward", "mar", "expression", "sound", "predicted_need", "prompted_at", "given_at",
+                 "reaction_time_ms")
+SESSION_COLUMNS = ("study", "participant", "session", "condition", "feedback", "pilot", "simulated", "perception",
+                   "caregiver", "policy", "seed", "vocabulary", "iterations", "end_reason", "mean_reward",
+                   "terminal_accuracy", "human_accuracy", "converged", "convergence_time", "censored", "mar_auc",
+                   "started_at", "ended_at")
+QUESTIONNAIRE_COLUMNS = ("study", "participant", "session", "condition", "feedback", "pilot", "simulated",
+                         "sam_valence", "sam_arousal", "sam_dominance", "likert_reaction_wanted",
+                         "likert_visual_wanted", "likert_audible_wanted", "likert_response_unwanted",
+                         "likert_appearance", "comments", "answered_at")
+
+DESCRIPTIONS = {
+    "study": "Study slug.",
+    "participant": "Pseudonymous participant id.",
+    "session": "Pseudonymous session id.",
+    "condition": "Condition name in the study config.",
+    "feedback": "dot (need-specific positive expression) or nondot (random positive expression).",
+    "pilot": "true for pilot sessions, kept apart from real data.",
+    "simulated": "true when a model caregiver, not a person, gave the objects.",
+    "perception": "symbolic (told the object's identity) or sift (learned from images).",
+    "caregiver": "Model caregiver for simulated rows; empty for people.",
+    "policy": "The robot's word-choice policy.",
+    "seed": "Session seed; with the config it determines every robot decision.",
+    "iteration": "Trial number, from 1.",
+    "need": "The need the robot expressed (argmax motivation).",
+    "word": "The babbled word.",
+    "p_word": "Probability the policy gave the babbled word (for off-policy evaluation).",
+    "word_known": "true when this word had already earned this need earlier in the session.",
+    "object": "Object the caregiver gave.",
+    "reward": "+1 if the object satisfied the expressed need, else -1.",
+    "mar": "Moving average of rewards, window m (paper §3.3).",
+    "expression": "Feedback expression shown (sad, happy_arms, head_nod, antenna_wag).",
+    "sound": "Feedback sound played.",
+    "predicted_need": "Need perception predicted the object satisfies (empty: not informed).",
+    "prompted_at": "UTC time the word was babbled (empty for simulations).",
+    "given_at": "UTC time the object was given (empty for simulations).",
+    "reaction_time_ms": "Client-measured time from the word to the give, in ms.",
+    "vocabulary": "The robot's vocabulary, space-separated.",
+    "iterations": "Trials completed.",
+    "end_reason": "converged, needs_fulfilled, max_iterations, abandoned; running if not ended.",
+    "mean_reward": "Mean of the session's rewards.",
+    "terminal_accuracy": "Share of the last m trials that were rewarded.",
+    "human_accuracy": "Share rewarded among trials whose word had already earned that need.",
+    "converged": "true when MAR reached the criterion at some n >= m.",
+    "convergence_time": "First n >= m with MAR_n >= criterion; empty when censored.",
+    "censored": "true when the session never converged (kept in every analysis).",
+    "mar_auc": "Area under the MAR curve divided by the number of trials.",
+    "started_at": "UTC start time.",
+    "ended_at": "UTC end time.",
+    "sam_valence": "Self-Assessment Manikin valence, 1 (unhappy) to 5 (happy).",
+    "sam_arousal": "SAM arousal, 1 (not stressed) to 5 (stressed).",
+    "sam_dominance": "SAM dominance, 1 (not in control) to 5 (in control).",
+    "likert_reaction_wanted": "Table 1: the robot's reactions when given an object it wanted (1-5).",
+    "likert_visual_wanted": "Table 1: the robot's visual response when given an object it wanted (1-5).",
+    "likert_audible_wanted": "Table 1: the robot's audible response when given an object it wanted (1-5).",
+    "likert_response_unwanted": "Table 1: the robot's response when given an object it didn't want (1-5).",
+    "likert_appearance": "Table 1: impression of the robot's appearance (1-5).",
+    "comments": "Free-text comments.",
+    "answered_at": "UTC time the questionnaire was answered.",
+}
+
+
+@dataclass
+class SessionRecord:
+    """One session's log with the pseudonymous labels an export needs."""
+
+    study: str
+    session: str
+    participant: str
+    events: list[Event]
+    pilot: bool = False
+    simulated: bool = False
+    caregiver: str = ""
+    times: list[str | None] = field(default_factory=list)  # per event, by seq
+    window: int = 5
+    criterion: float = 0.9
+
+    def at(self, seq: int) -> str | None:
+        return self.times[seq] if seq < len(self.times) else None
+
+    def started(self) -> dict:
+        return self.events[0].data
+
+
+def _base(record: SessionRecord) -> dict:
+    start = record.started()
+    return {"study": record.study, "participant": record.participant, "session": record.session,
+            "condition": start["condition"], "feedback": start["feedback"], "pilot": record.pilot,
+            "simulated": record.simulated}
+
+
+def trial_rows(record: SessionRecord) -> list[dict]:
+    start = record.started()
+    base = {**_base(record), "perception": start["perception"], "caregiver": record.caregiver,
+            "policy": start["policy"], "seed": start["seed"]}
+    rows, current = [], {}
+    for event in record.events:
+        data = event.data
+        if event.type == "need_expressed":
+            current = {"iteration": data["iteration"], "need": data["need"]}
+        elif event.type == "babbled":
+            current.update(word=data["word"], p_word=data["p_word"], word_known=data["word_known"],
+                           prompted_at=record.at(event.seq))
+        elif event.type == "object_given":
+            current.update(object=data["object"], given_at=record.at(event.seq),
+                           reaction_time_ms=data.get("reaction_time_ms"))
+        elif event.type == "outcome":
+            current.update(reward=data["reward"], mar=data["mar"], expression=data["expression"],
+                           sound=data["sound"], predicted_need=data["predicted_need"])
+            rows.append({**base, **current})
+    return rows
+
+
+def session_row(record: SessionRecord, trials: list[dict] | None = None) -> dict:
+    trials = trial_rows(record) if trials is None else trials
+    start = record.started()
+    summary = summarize([t["reward"] for t in trials], [t["word_known"] for t in trials],
+                        record.window, record.criterion)
+    ended = next((e for e in record.events if e.type == "session_ended"), None)
+    return {
+        **_base(record), "perception": start["perception"], "caregiver": record.caregiver,
+        "policy": start["policy"], "seed": start["seed"], "vocabulary": " ".join(start["vocabulary"]),
+        "iterations": summary.iterations, "end_reason": ended.data["reason"] if ended else "running",
+        "mean_reward": summary.mean_reward, "terminal_accuracy": summary.terminal_accuracy,
+        "human_accuracy": summary.human_accuracy, "converged": summary.converged,
+        "convergence_time": summary.convergence_time, "censored": summary.censored,
+        "mar_auc": summary.mar_auc, "started_at": record.at(0),
+        "ended_at": record.at(ended.seq) if ended else None,
+    }
+
+
+def questionnaire_row(record: SessionRecord) -> dict | None:
+    answered = next((e for e in record.events if e.type == "questionnaire_answered"), None)
+    if answered is None:
+        return None
+    sam, likert = answered.data.get("sam", {}), answered.data.get("likert", {})
+    row = {**_base(record), "comments": answered.data.get("comments", ""), "answered_at": record.at(answered.seq)}
+    row.update({f"sam_{k}": sam.get(k) for k in ("valence", "arousal", "dominance")})
+    row.update({f"likert_{k}": likert.get(k) for k in ("reaction_wanted", "visual_wanted", "audible_wanted",
+                                                        "response_unwanted", "appearance")})
+    return row
+
+
+def _cell(value) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return "" if value != value else repr(value)
+    return str(value)
+
+
+class _Table:
+    def __init__(self, path: Path, columns):
+        self.file = path.open("w", newline="", encoding="utf-8")
+        self.columns = columns
+        self.writer = csv.writer(self.file)
+        self.writer.writerow(columns)
+
+    def write(self, row: dict) -> None:
+        self.writer.writerow([_cell(row.get(c)) for c in self.columns])
+
+    def close(self) -> None:
+        self.file.close()
+
+
+def write_export(out_dir: str | Path, records: Iterable[SessionRecord], name: str = "BabbleLab export",
+                 description: str = "", include_events: bool = True) -> dict:
+    """Write trials.csv, sessions.csv, questionnaires.csv, events.jsonl, codebook.csv and
+    dataset_description.json; returns counts of what was written."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    tables = {"trials": _Table(out / "trials.csv", TRIAL_COLUMNS),
+              "sessions": _Table(out / "sessions.csv", SESSION_COLUMNS),
+              "questionnaires": _Table(out / "questionnaires.csv", QUESTIONNAIRE_COLUMNS)}
+    counts = dict.fromkeys(tables, 0) | {"events": 0}
+    simulated = set()
+    events_file = (out / "events.jsonl").open("w", encoding="utf-8") if include_events else None
+    try:
+        for record in records:
+            simulated.add(record.simulated)
+            trials = trial_rows(record)
+            for row in trials:
+                tables["trials"].write(row)
+            tables["sessions"].write(session_row(record, trials))
+            counts["trials"] += len(trials)
+            counts["sessions"] += 1
+            answers = questionnaire_row(record)
+            if answers:
+                tables["questionnaires"].write(answers)
+                counts["questionnaires"] += 1
+            if events_file:
+                for event in record.events:
+                    events_file.write(json.dumps({"study": record.study, "session": record.session,
+                                                  "participant": record.participant, "seq": event.seq,
+                                                  "type": event.type, "at": record.at(event.seq),
+                                                  "data": event.data}) + "\n")
+                counts["events"] += len(record.events)
+    finally:
+        for table in tables.values():
+            table.close()
+        if events_file:
+            events_file.close()
+    _write_codebook(out)
+    _write_description(out, name, description, simulated=True in simulated)
+    return counts
+
+
+def _write_codebook(out: Path) -> None:
+    with (out / "codebook.csv").open("w", newline="", encoding="utf-8") as file:
+        writer = csv.writer(file)
+        writer.writerow(["file", "column", "description"])
+        for filename, columns in (("trials.csv", TRIAL_COLUMNS), ("sessions.csv", SESSION_COLUMNS),
+                                  ("questionnaires.csv", QUESTIONNAIRE_COLUMNS)):
+            for column in columns:
+                writer.writerow([filename, column, DESCRIPTIONS[column]])
+
+
+def _write_description(out: Path, name: str, description: str, simulated: bool) -> None:
+    columns = dict.fromkeys(TRIAL_COLUMNS + SESSION_COLUMNS + QUESTIONNAIRE_COLUMNS)
+    text = description or ("Simulated data (model caregivers), BabbleLab." if simulated else "BabbleLab study data.")
+    document = {
+        "@context": "https://schema.org/",
+        "@type": "Dataset",
+        "name": name,
+        "description": text,
+        "keywords": ["human-robot interaction", "differential outcomes training", "language acquisition"]
+        + (["simulated"] if simulated else []),
+        "variableMeasured": [{"@type": "PropertyValue", "name": c, "description": DESCRIPTIONS[c]} for c in columns],
+    }
+    (out / "dataset_description.json").write_text(json.dumps(document, indent=2) + "\n", encoding="utf-8")
