@@ -98,7 +98,8 @@ _CONSONANTS = {
 
 @dataclass(frozen=True)
 class Rendering:
-    """Raw synthesis result: 16-bit mono samples and the phonemes spoken."""
+    """Raw synthesis result: 16-bit mono samples and the phonemes eSpeak spoke
+    (its own mnemonics, with stress marks such as `'A:`; pauses left out)."""
 
     samples: bytes
     sample_rate: int
