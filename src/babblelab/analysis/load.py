@@ -1,0 +1,233 @@
+"""Reading a study into tidy tables: an export folder now, a database URL through a hook later.
+
+The export schema is fixed in ``docs/contracts.md``. Files are read as text and converted column
+by column, so a bad cell gets an error naming the file, the column and the row, never a traceback.
+
+Database sources plug in with :func:`register_source_loader`: the store/server code registers a
+``(matches, load)`` pair, e.g. ``matches = lambda s: "://" in s``; until one is registered a URL
+gets a clear "not yet supported" :class:`UserError`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import pandas as pd
+
+from babblelab.errors import UserError
+
+TRIAL_COLUMNS = (
+    "study", "participant", "session", "condition", "feedback", "pilot", "simulated", "perception", "caregiver",
+    "policy", "seed", "iteration", "need", "word", "p_word", "word_known", "object", "reward", "mar",
+    "expression", "sound", "predicted_need", "prompted_at", "given_at", "reaction_time_ms",
+)
+SESSION_COLUMNS = (
+    "study", "participant", "session", "condition", "feedback", "pilot", "simulated", "perception", "caregiver",
+    "policy", "seed", "vocabulary", "iterations", "end_reason", "mean_reward", "terminal_accuracy",
+    "human_accuracy", "converged", "convergence_time", "censored", "mar_auc", "started_at", "ended_at",
+)
+SAM_DIMENSIONS = ("valence", "arousal", "dominance")
+LIKERT_ITEMS = (
+    "likert_reaction_wanted", "likert_visual_wanted", "likert_audible_wanted",
+    "likert_response_unwanted", "likert_appearance",
+)
+QUESTIONNAIRE_COLUMNS = (
+    "study", "participant", "session", "condition", "feedback", "pilot", "simulated",
+    *(f"sam_{d}" for d in SAM_DIMENSIONS), *LIKERT_ITEMS, "comments", "answered_at",
+)
+
+# Columns the analysis reads; the other contract columns may be absent without harm.
+_NEEDED = {
+    "trials.csv": ("session", "condition", "feedback", "iteration", "reward", "mar"),
+    "sessions.csv": ("study", "session", "condition", "feedback", "pilot", "simulated", "policy", "iterations",
+                     "mean_reward", "terminal_accuracy", "human_accuracy", "converged", "convergence_time"),
+    "questionnaires.csv": ("session", "condition", "feedback"),
+}
+_NUMBERS = {
+    "trials.csv": ("iteration", "reward", "mar", "p_word", "reaction_time_ms"),
+    "sessions.csv": ("iterations", "mean_reward", "terminal_accuracy", "human_accuracy", "convergence_time",
+                     "mar_auc"),
+    "questionnaires.csv": (*(f"sam_{d}" for d in SAM_DIMENSIONS), *LIKERT_ITEMS),
+}
+_FLAGS = ("pilot", "simulated", "converged", "censored", "word_known")
+_TRUE, _FALSE = {"true", "1", "yes"}, {"false", "0", "no"}
+
+
+@dataclass(frozen=True)
+class StudyData:
+    """One study's tables. ``questionnaires`` is empty (with the contract columns) when absent."""
+
+    sessions: pd.DataFrame
+    trials: pd.DataFrame
+    questionnaires: pd.DataFrame
+    source: str
+    study: str
+    notes: tuple[str, ...] = ()
+
+    @property
+    def simulated(self) -> bool:
+        return bool(len(self.sessions)) and bool(self.sessions["simulated"].all())
+
+
+SourceLoader = Callable[[str, "str | None"], StudyData]
+_SOURCE_LOADERS: list[tuple[Callable[[str], bool], SourceLoader]] = []
+
+
+def register_source_loader(matches: Callable[[str], bool], load: SourceLoader) -> None:
+    """Let another part of BabbleLab (e.g. the store) answer sources such as database URLs."""
+    _SOURCE_LOADERS.insert(0, (matches, load))
+
+
+def looks_like_url(source: str) -> bool:
+    return "://" in source
+
+
+def load_source(source: str, study: str | None = None) -> StudyData:
+    """Load a study from an export folder or (once a loader is registered) a database URL."""
+    for matches, load in _SOURCE_LOADERS:
+        if matches(source):
+            return load(source, study)
+    if looks_like_url(source):
+        raise UserError(
+            f"database sources are not yet supported by 'babblelab analyze' ({source.split('://')[0]}://…); "
+            "export the study with 'babblelab export' and analyse the folder"
+        )
+    return load_folder(Path(source), study)
+
+
+def load_folder(folder: Path, study: str | None = None) -> StudyData:
+    """Read trials.csv, sessions.csv and (optional) questionnaires.csv from an export folder."""
+    if not folder.is_dir():
+        raise UserError(f"export folder not found: {folder}")
+    sessions = _read_table(folder, "sessions.csv", SESSION_COLUMNS)
+    trials = _read_table(folder, "trials.csv", TRIAL_COLUMNS)
+    notes = []
+    if (folder / "questionnaires.csv").is_file():
+        questionnaires = _read_table(folder, "questionnaires.csv", QUESTIONNAIRE_COLUMNS)
+    else:
+        questionnaires = _typed(pd.DataFrame(columns=list(QUESTIONNAIRE_COLUMNS), dtype=str), "questionnaires.csv")
+        notes.append("no questionnaires.csv in the export: Fig. 4 and Table 1 are empty")
+    chosen = _choose_study(sessions, study, folder)
+    data = StudyData(
+        sessions=sessions[sessions["study"] == chosen].reset_index(drop=True),
+        trials=_of_study(trials, chosen),
+        questionnaires=_of_study(questionnaires, chosen),
+        source=str(folder),
+        study=chosen,
+        notes=tuple(notes),
+    )
+    return _check_links(data)
+
+
+def _of_study(table: pd.DataFrame, study: str) -> pd.DataFrame:
+    if "study" not in table.columns:
+        return table.reset_index(drop=True)
+    return table[(table["study"] == study) | (table["study"] == "")].reset_index(drop=True)
+
+
+def _choose_study(sessions: pd.DataFrame, study: str | None, folder: Path) -> str:
+    present = sorted(set(sessions["study"]))
+    if not present:
+        raise UserError(f"{folder / 'sessions.csv'} has no sessions")
+    if study is None:
+        if len(present) > 1:
+            raise UserError(f"the export holds several studies ({', '.join(present)}); choose one with --study")
+        return present[0]
+    if study not in present:
+        raise UserError(f"study {study!r} is not in this export (it holds: {', '.join(present)})")
+    return study
+
+
+def _read_table(folder: Path, name: str, contract: tuple[str, ...]) -> pd.DataFrame:
+    path = folder / name
+    if not path.is_file():
+        raise UserError(f"{name} is missing from the export folder {folder}")
+    try:
+        table = pd.read_csv(path, dtype=str, keep_default_na=False, na_values=[])
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as error:
+        raise UserError(f"{path} is not a readable CSV file: {str(error).splitlines()[0]}") from None
+    missing = [column for column in _NEEDED[name] if column not in table.columns]
+    if missing:
+        raise UserError(f"{path} lacks the column(s) {', '.join(missing)} (see docs/contracts.md)")
+    for column in contract:  # optional contract columns: present, empty
+        if column not in table.columns:
+            table[column] = ""
+    return _typed(table, name)
+
+
+def _typed(table: pd.DataFrame, name: str) -> pd.DataFrame:
+    table = table.copy()
+    for column in _NUMBERS[name]:
+        if column in table.columns:
+            table[column] = _numbers(table[column], name, column)
+    for column in _FLAGS:
+        if column in table.columns:
+            table[column] = _flags(table[column], name, column)
+    for column in ("feedback", "condition", "policy"):
+        if column in table.columns:
+            table[column] = table[column].str.strip()
+    table["feedback"] = table["feedback"].str.lower()
+    return table
+
+
+def _numbers(column: pd.Series, name: str, label: str) -> pd.Series:
+    text = column.str.strip()
+    values = pd.to_numeric(text.where(text != ""), errors="coerce")
+    bad = values.isna() & (text != "")
+    if bad.any():
+        row = int(bad.idxmax())
+        raise UserError(f"{name}, column {label}, row {row + 2}: {text[row]!r} is not a number")
+    return values.astype(float)
+
+
+def _flags(column: pd.Series, name: str, label: str) -> pd.Series:
+    text = column.str.strip().str.lower()
+    bad = ~text.isin(_TRUE | _FALSE | {""})
+    if bad.any():
+        row = int(bad.idxmax())
+        raise UserError(f"{name}, column {label}, row {row + 2}: {column[row]!r} is not true or false")
+    return text.isin(_TRUE)
+
+
+def _check_links(data: StudyData) -> StudyData:
+    known = set(data.sessions["session"])
+    orphans = sorted(set(data.trials["session"]) - known)
+    notes = list(data.notes)
+    if orphans:
+        notes.append(f"{len(orphans)} session(s) in trials.csv are not in sessions.csv and are ignored")
+    trials = data.trials[data.trials["session"].isin(known)].reset_index(drop=True)
+    questionnaires = data.questionnaires[data.questionnaires["session"].isin(known)].reset_index(drop=True)
+    return replace(data, trials=trials, questionnaires=questionnaires, notes=tuple(notes))
+
+
+def select_sessions(data: StudyData, include_pilot: bool = False, include_simulated: bool | None = None) -> StudyData:
+    """Apply the pilot and simulated-data rules (see docs/analysis.md) to every table.
+
+    ``include_simulated``: None = analyse whatever the export holds, but refuse a mix of
+    simulated and real sessions; True = allow the mix; False = drop simulated sessions.
+    """
+    sessions, notes = data.sessions, list(data.notes)
+    if not include_pilot and sessions["pilot"].any():
+        notes.append(f"{int(sessions['pilot'].sum())} pilot session(s) excluded (use --include-pilot to keep them)")
+        sessions = sessions[~sessions["pilot"]]
+    simulated = sessions["simulated"]
+    if include_simulated is False and simulated.any():
+        notes.append(f"{int(simulated.sum())} simulated session(s) excluded")
+        sessions = sessions[~simulated]
+    elif include_simulated is None and simulated.any() and not simulated.all():
+        raise UserError(
+            f"the data mix {int(simulated.sum())} simulated and {int((~simulated).sum())} real sessions; "
+            "analyse them apart (--exclude-simulated) or together on purpose (--allow-mixed)"
+        )
+    if sessions.empty:
+        raise UserError("no sessions are left to analyse after excluding pilot/simulated sessions")
+    keep = set(sessions["session"])
+    return replace(
+        data,
+        sessions=sessions.reset_index(drop=True),
+        trials=data.trials[data.trials["session"].isin(keep)].reset_index(drop=True),
+        questionnaires=data.questionnaires[data.questionnaires["session"].isin(keep)].reset_index(drop=True),
+        notes=tuple(notes),
+    )

@@ -1,0 +1,125 @@
+"""Descriptive summaries computed from export tables (DESIGN §1 metrics, paper §3.3).
+
+SDs are sample SDs (ddof = 1) and standard errors are SD/√n; both are NaN for a single value.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from babblelab.analysis.load import LIKERT_ITEMS, SAM_DIMENSIONS
+from babblelab.errors import UserError
+
+MAR_WINDOW = 5
+CONVERGENCE_LEVEL = 0.9
+FEEDBACK_GROUPS = ("dot", "nondot")
+POOLED = "pooled"
+
+
+def moving_average_reward(rewards, window: int = MAR_WINDOW) -> np.ndarray:
+    """MAR_n: mean of R_1..R_n for n < m, else of the last m rewards (paper eq. 3)."""
+    rewards = np.asarray(rewards, dtype=float)
+    sums = np.cumsum(rewards)
+    lagged = np.concatenate([np.zeros(window), sums[:-window]]) if len(rewards) > window else np.zeros(len(rewards))
+    counts = np.minimum(np.arange(1, len(rewards) + 1), window)
+    return (sums - lagged[: len(rewards)]) / counts
+
+
+@dataclass(frozen=True)
+class Summary:
+    n: int
+    mean: float
+    sd: float
+
+    @property
+    def se(self) -> float:
+        return self.sd / math.sqrt(self.n) if self.n > 1 else math.nan
+
+
+def summarise(values) -> Summary:
+    values = np.asarray(values, dtype=float)
+    values = values[~np.isnan(values)]
+    n = len(values)
+    mean = float(values.mean()) if n else math.nan
+    sd = float(values.std(ddof=1)) if n > 1 else math.nan
+    return Summary(n, mean, sd)
+
+
+def condition_order(table: pd.DataFrame) -> list[str]:
+    """Conditions with DOT ones first, then non-DOT, then others, each alphabetically."""
+    pairs = table[["condition", "feedback"]].drop_duplicates()
+    rank = {name: i for i, name in enumerate(FEEDBACK_GROUPS)}
+    ordered = sorted(pairs.itertuples(index=False), key=lambda p: (rank.get(p.feedback, 2), p.condition))
+    names: list[str] = []
+    for pair in ordered:
+        if pair.condition not in names:
+            names.append(pair.condition)
+    return names
+
+
+def session_mar(trials: pd.DataFrame) -> pd.DataFrame:
+    """Trials sorted per session, with MAR recomputed from rewards where the mar cell is empty."""
+    trials = trials.sort_values(["session", "iteration"]).copy()
+    if trials["mar"].isna().any():
+        recomputed = trials.groupby("session", sort=False)["reward"].transform(moving_average_reward)
+        trials["mar"] = trials["mar"].fillna(recomputed)
+    return trials
+
+
+def mar_curves(trials: pd.DataFrame, sessions: pd.DataFrame) -> dict[str, dict[str, list]]:
+    """Fig. 3 data per condition: at each iteration, mean and SD of MAR over the sessions still
+    running (those with a trial at that iteration) and how many they are."""
+    trials = session_mar(trials)
+    curves = {}
+    for condition in condition_order(sessions):
+        rows = trials[trials["condition"] == condition]
+        iterations, means, sds, running = [], [], [], []
+        for iteration, group in rows.groupby("iteration", sort=True):
+            summary = summarise(group["mar"])
+            iterations.append(int(iteration))
+            means.append(summary.mean)
+            sds.append(summary.sd)
+            running.append(summary.n)
+        curves[condition] = {"iteration": iterations, "mean": means, "sd": sds, "n_running": running}
+    return curves
+
+
+def grouped_items(table: pd.DataFrame, sessions: pd.DataFrame, columns, name_of=lambda c: c):
+    """{group: {item: Summary}} for each condition and pooled over all conditions."""
+    groups = {condition: table[table["condition"] == condition] for condition in condition_order(sessions)}
+    groups[POOLED] = table
+    return {
+        group: {name_of(column): summarise(rows[column]) for column in columns}
+        for group, rows in groups.items()
+    }
+
+
+def likert_table(questionnaires: pd.DataFrame, sessions: pd.DataFrame) -> dict[str, dict[str, Summary]]:
+    """Table 1: mean (SD) of each Likert item per condition and pooled."""
+    return grouped_items(questionnaires, sessions, LIKERT_ITEMS)
+
+
+def sam_summary(questionnaires: pd.DataFrame, sessions: pd.DataFrame) -> dict[str, dict[str, Summary]]:
+    """Fig. 4: SAM means and standard errors per dimension, per condition and pooled."""
+    columns = [f"sam_{dimension}" for dimension in SAM_DIMENSIONS]
+    return grouped_items(questionnaires, sessions, columns, name_of=lambda c: c.removeprefix("sam_"))
+
+
+def convergence_durations(sessions: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """(time, event) per session: converged sessions at their convergence time; the others are
+    censored at their last iteration (kept, never counted as converged)."""
+    converged = sessions["converged"].to_numpy(bool)
+    times = np.where(converged, sessions["convergence_time"], sessions["iterations"]).astype(float)
+    broken = np.isnan(times)
+    if broken.any():
+        session = sessions["session"].iloc[int(np.argmax(broken))]
+        column = "convergence_time" if converged[int(np.argmax(broken))] else "iterations"
+        raise UserError(f"sessions.csv: session {session!r} has no {column}, needed for the convergence analysis")
+    if "censored" in sessions.columns and (sessions["censored"].to_numpy(bool) & converged).any():
+        session = sessions["session"][sessions["censored"] & sessions["converged"]].iloc[0]
+        raise UserError(f"sessions.csv: session {session!r} is marked both converged and censored")
+    return times, converged

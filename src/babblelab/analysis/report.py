@@ -1,0 +1,428 @@
+"""``analyze``: from a study source to report.html, figures, tables and stats.json.
+
+The numbers are computed once into a plain dict (the future stats.json); the figures, the CSV
+tables and the HTML page are all drawn from that dict, so they cannot disagree.
+The keys are stable and documented in docs/analysis.md.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import html
+import json
+import math
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from babblelab.analysis import figures, metrics
+from babblelab.analysis.load import LIKERT_ITEMS, SAM_DIMENSIONS, StudyData, load_source, select_sessions
+from babblelab.analysis.stats import DEFAULT_RESAMPLES, GroupComparison, compare_groups
+from babblelab.analysis.survival import KaplanMeier, LogRank, kaplan_meier, logrank
+
+SCHEMA = "babblelab.analysis/1"
+OUTCOMES = ("mean_reward", "terminal_accuracy", "human_accuracy")
+TESTS = ("welch_t", "mann_whitney", "bootstrap_diff")
+DOT, NONDOT = metrics.FEEDBACK_GROUPS
+LIKERT_QUESTIONS = {  # the paper's Table 1 items (1: negative, 5: positive)
+    "likert_reaction_wanted": "The robot's reactions when given an object it wanted",
+    "likert_visual_wanted": "The robot's visual response when given an object it wanted",
+    "likert_audible_wanted": "The robot's audible response when given an object it wanted",
+    "likert_response_unwanted": "The robot's response when given an object it did not want",
+    "likert_appearance": "Impression of the robot's appearance",
+}
+
+
+# --------------------------------------------------------------------------- the public entry point
+def analyze(
+    source: str,
+    out_dir: str | Path,
+    study: str | None = None,
+    include_pilot: bool = False,
+    include_simulated: bool | None = None,
+    seed: int = 0,
+    n_resamples: int = DEFAULT_RESAMPLES,
+) -> dict:
+    """Analyse a study and write the report folder; returns the stats.json content.
+
+    ``include_simulated``: None analyses what is there but refuses a simulated/real mix,
+    True allows the mix, False drops simulated sessions.
+    """
+    data = select_sessions(load_source(str(source), study), include_pilot, include_simulated)
+    result = compute_stats(data, seed=seed, n_resamples=n_resamples, include_pilot=include_pilot)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    figure_paths = draw_figures(result, out / "figures")
+    write_tables(result, out / "tables")
+    (out / "stats.json").write_text(json.dumps(result, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    (out / "report.html").write_text(render_html(result, figure_paths), encoding="utf-8")
+    return result
+
+
+# --------------------------------------------------------------------------- numbers
+def compute_stats(data: StudyData, *, seed: int, n_resamples: int, include_pilot: bool) -> dict:
+    sessions = data.sessions
+    warnings: list[str] = []
+    result = {
+        "schema": SCHEMA,
+        "study": data.study,
+        "source": data.source,
+        "simulated": data.simulated,
+        "mixed_simulated_and_real": bool(sessions["simulated"].any() and not sessions["simulated"].all()),
+        "include_pilot": include_pilot,
+        "seed": seed,
+        "bootstrap_resamples": n_resamples,
+        "sessions": _session_counts(sessions),
+        "outcomes": compare_outcomes(sessions, seed, n_resamples, warnings),
+        "convergence": convergence(sessions, warnings),
+        "fig3": metrics.mar_curves(data.trials, sessions),
+        "fig4": _fig4(data),
+        "table1": _table1(data),
+        "notes": list(data.notes) + _unused_feedback_notes(sessions),
+    }
+    policies = sorted(set(sessions["policy"]))
+    if len(policies) > 1:
+        result["by_policy"] = {
+            policy: _policy_block(sessions[sessions["policy"] == policy], seed, n_resamples, warnings, policy)
+            for policy in policies
+        }
+    result["warnings"] = list(dict.fromkeys(warnings))  # by_condition and by_feedback often coincide
+    return _plain(result)
+
+
+def _session_counts(sessions: pd.DataFrame) -> dict:
+    return {
+        "total": len(sessions),
+        "by_condition": {c: int((sessions["condition"] == c).sum()) for c in metrics.condition_order(sessions)},
+        "by_feedback": {g: int((sessions["feedback"] == g).sum()) for g in metrics.FEEDBACK_GROUPS},
+        "policies": sorted(set(sessions["policy"])),
+        "pilot": int(sessions["pilot"].sum()),
+        "censored": int((~sessions["converged"]).sum()),
+    }
+
+
+def _unused_feedback_notes(sessions: pd.DataFrame) -> list[str]:
+    other = sessions[~sessions["feedback"].isin(metrics.FEEDBACK_GROUPS)]
+    if other.empty:
+        return []
+    values = ", ".join(sorted(repr(v) for v in set(other["feedback"])))
+    return [f"{len(other)} session(s) with feedback {values} are described but not in the DOT vs non-DOT tests"]
+
+
+def _policy_block(sessions, seed, n_resamples, warnings, policy) -> dict:
+    scoped: list[str] = []
+    block = {
+        "sessions": _session_counts(sessions),
+        "outcomes": compare_outcomes(sessions, seed, n_resamples, scoped),
+        "convergence": convergence(sessions, scoped),
+    }
+    warnings.extend(f"policy {policy}: {note}" for note in scoped)
+    return block
+
+
+def compare_outcomes(sessions: pd.DataFrame, seed: int, n_resamples: int, warnings: list[str]) -> dict:
+    """DOT vs non-DOT on each per-session outcome, every test (keys: OUTCOMES × TESTS)."""
+    block = {}
+    for outcome in OUTCOMES:
+        groups = {}
+        for group in metrics.FEEDBACK_GROUPS:
+            column = sessions.loc[sessions["feedback"] == group, outcome]
+            if column.isna().any():
+                warnings.append(f"{outcome}: {int(column.isna().sum())} {group} session(s) have no value and are left out")
+            groups[group] = column.dropna().to_numpy(float)
+        tests = compare_groups(groups[DOT], groups[NONDOT], seed=seed, labels=(DOT, NONDOT), n_resamples=n_resamples)
+        block[outcome] = {
+            "descriptives": {g: asdict(metrics.summarise(v)) for g, v in groups.items()},
+            **{name: _comparison(test) for name, test in tests.items()},
+        }
+    return block
+
+
+def _comparison(test: GroupComparison) -> dict:
+    return {
+        "statistic": test.statistic,
+        "p_value": test.p_value,
+        "effect_size": test.effect_size,
+        "effect_size_name": test.effect_size_name,
+        "ci95": list(test.ci95),
+        "ci95_method": test.ci95_method,
+        "n": {DOT: test.n[0], NONDOT: test.n[1]},
+        "method": test.method,
+        "warnings": list(test.warnings),
+        "details": dict(test.details),
+    }
+
+
+def convergence(sessions: pd.DataFrame, warnings: list[str]) -> dict:
+    """KM per condition and per feedback group, and the DOT vs non-DOT log-rank test."""
+    times, events = metrics.convergence_durations(sessions)
+
+    def curve_of(mask: np.ndarray, name: str) -> dict:
+        km = kaplan_meier(times[mask], events[mask], name=name)
+        warnings.extend(km.warnings)
+        return _km_dict(km)
+
+    conditions = sessions["condition"].to_numpy()
+    feedback = sessions["feedback"].to_numpy()
+    test = logrank(times[feedback == DOT], events[feedback == DOT],
+                   times[feedback == NONDOT], events[feedback == NONDOT], names=(DOT, NONDOT))
+    return {
+        "level": metrics.CONVERGENCE_LEVEL,
+        "window": metrics.MAR_WINDOW,
+        "by_condition": {c: curve_of(conditions == c, c) for c in metrics.condition_order(sessions)},
+        "by_feedback": {g: curve_of(feedback == g, g) for g in metrics.FEEDBACK_GROUPS},
+        "logrank": _logrank_dict(test),
+    }
+
+
+def _km_dict(km: KaplanMeier) -> dict:
+    return {
+        "n": km.n,
+        "n_events": km.n_events,
+        "n_censored": km.n - km.n_events,
+        "median": km.median,
+        "median_reached": math.isfinite(km.median),
+        "median_ci95": list(km.median_ci95),
+        "ci_method": "log(-log) pointwise bands (Greenwood), inverted at S = 0.5 (Brookmeyer-Crowley)",
+        "warnings": list(km.warnings),
+        "curve": {
+            "time": list(km.time), "survival": list(km.survival), "ci_lower": list(km.ci_lower),
+            "ci_upper": list(km.ci_upper), "at_risk": list(km.at_risk), "events": list(km.events),
+            "censored": list(km.censored),
+        },
+    }
+
+
+def _logrank_dict(test: LogRank) -> dict:
+    return {
+        "statistic": test.statistic,
+        "df": 1,
+        "p_value": test.p_value,
+        "observed": {DOT: test.observed[0], NONDOT: test.observed[1]},
+        "expected": {DOT: test.expected[0], NONDOT: test.expected[1]},
+        "n": {DOT: test.n[0], NONDOT: test.n[1]},
+        "warnings": list(test.warnings),
+    }
+
+
+def _fig4(data: StudyData) -> dict:
+    sam = metrics.sam_summary(data.questionnaires, data.sessions)
+    return {
+        "dimensions": list(SAM_DIMENSIONS),
+        "groups": {g: {d: {**asdict(s), "se": s.se} for d, s in dims.items()} for g, dims in sam.items()},
+    }
+
+
+def _table1(data: StudyData) -> dict:
+    table = metrics.likert_table(data.questionnaires, data.sessions)
+    return {
+        "items": list(LIKERT_ITEMS),
+        "questions": dict(LIKERT_QUESTIONS),
+        "groups": {g: {item: asdict(s) for item, s in items.items()} for g, items in table.items()},
+    }
+
+
+def _plain(value):
+    """JSON-ready copy: NaN and ±inf become null (docs/analysis.md says why), numpy → Python."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    return value
+
+
+# --------------------------------------------------------------------------- files
+def draw_figures(result: dict, folder: Path) -> dict[str, list[Path]]:
+    simulated = result["simulated"]
+    return {
+        "fig3": figures.plot_mar_curves(result["fig3"], simulated, folder / "fig3_mar"),
+        "fig4": figures.plot_sam(result["fig4"]["groups"], SAM_DIMENSIONS, simulated, folder / "fig4_sam"),
+        "survival": figures.plot_survival(
+            {c: {**km["curve"], "n": km["n"]} for c, km in result["convergence"]["by_condition"].items()},
+            simulated, folder / "convergence_km",
+        ),
+    }
+
+
+def _write_csv(path: Path, header: list[str], rows: list[list]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="", encoding="utf-8") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(header)
+        writer.writerows([["" if v is None else v for v in row] for row in rows])
+
+
+def fmt(value, digits: int = 2, missing: str = "—") -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return missing
+    return f"{value:.{digits}f}"
+
+
+def _scopes(result: dict):
+    yield "all", result
+    for policy, block in result.get("by_policy", {}).items():
+        yield f"policy={policy}", block
+
+
+def write_tables(result: dict, folder: Path) -> None:
+    table1 = result["table1"]
+    _write_csv(folder / "table1_likert.csv", ["item", "question", "group", "n", "mean", "sd", "mean_sd"], [
+        [item, table1["questions"][item], group, s["n"], s["mean"], s["sd"], f"{fmt(s['mean'])} ({fmt(s['sd'])})"]
+        for item in table1["items"] for group, items in table1["groups"].items() for s in [items[item]]
+    ])
+    fig4 = result["fig4"]
+    _write_csv(folder / "sam.csv", ["dimension", "group", "n", "mean", "sd", "se"], [
+        [d, group, s["n"], s["mean"], s["sd"], s["se"]]
+        for d in fig4["dimensions"] for group, dims in fig4["groups"].items() for s in [dims[d]]
+    ])
+    _write_csv(folder / "between_conditions.csv", [
+        "scope", "outcome", "test", "statistic", "p_value", "effect_size_name", "effect_size",
+        "ci95_low", "ci95_high", "n_dot", "n_nondot", "warnings",
+    ], [
+        [scope, outcome, name, t["statistic"], t["p_value"], t["effect_size_name"], t["effect_size"],
+         t["ci95"][0], t["ci95"][1], t["n"][DOT], t["n"][NONDOT], "; ".join(t["warnings"])]
+        for scope, block in _scopes(result) for outcome in OUTCOMES
+        for name in TESTS for t in [block["outcomes"][outcome][name]]
+    ])
+    _write_csv(folder / "convergence.csv", [
+        "scope", "grouping", "group", "n", "n_events", "n_censored", "median", "median_ci95_low", "median_ci95_high",
+    ], [
+        [scope, grouping, group, km["n"], km["n_events"], km["n_censored"], km["median"], *km["median_ci95"]]
+        for scope, block in _scopes(result) for grouping in ("by_condition", "by_feedback")
+        for group, km in block["convergence"].get(grouping, {}).items()
+    ])
+    _write_csv(folder / "logrank.csv", ["scope", "statistic", "df", "p_value", "observed_dot", "expected_dot",
+                                        "observed_nondot", "expected_nondot"], [
+        [scope, lr["statistic"], lr["df"], lr["p_value"], lr["observed"][DOT], lr["expected"][DOT],
+         lr["observed"][NONDOT], lr["expected"][NONDOT]]
+        for scope, block in _scopes(result) for lr in [block["convergence"]["logrank"]]
+    ])
+    _write_csv(folder / "fig3_mar.csv", ["condition", "iteration", "mean", "sd", "n_running"], [
+        [condition, *row] for condition, c in result["fig3"].items()
+        for row in zip(c["iteration"], c["mean"], c["sd"], c["n_running"])
+    ])
+
+
+# --------------------------------------------------------------------------- HTML
+def _image(path: Path, alt: str) -> str:
+    encoded = base64.b64encode(path.read_bytes()).decode("ascii")
+    return f'<img src="data:image/png;base64,{encoded}" alt="{html.escape(alt)}">'
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in row) + "</tr>" for row in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _p(value) -> str:
+    if value is None:
+        return "—"
+    return "< 0.001" if value < 0.001 else f"{value:.3f}"
+
+
+def _tests_html(block: dict) -> str:
+    rows = []
+    for outcome in OUTCOMES:
+        d = block["outcomes"][outcome]["descriptives"]
+        for name in TESTS:
+            t = block["outcomes"][outcome][name]
+            rows.append([
+                outcome, name, f"{fmt(d[DOT]['mean'])} ({fmt(d[DOT]['sd'])}), n={d[DOT]['n']}",
+                f"{fmt(d[NONDOT]['mean'])} ({fmt(d[NONDOT]['sd'])}), n={d[NONDOT]['n']}",
+                fmt(t["statistic"], 3), _p(t["p_value"]), f"{t['effect_size_name']} = {fmt(t['effect_size'], 3)}",
+                f"[{fmt(t['ci95'][0], 3)}, {fmt(t['ci95'][1], 3)}]",
+            ])
+    return _table(["outcome", "test", "DOT mean (SD)", "non-DOT mean (SD)", "statistic", "p", "effect size",
+                   "95 % CI of effect"], rows)
+
+
+def _convergence_html(block: dict) -> str:
+    conv = block["convergence"]
+    rows = [
+        [group, km["n"], km["n_events"], km["n_censored"], fmt(km["median"], 1, "not reached"),
+         f"[{fmt(km['median_ci95'][0], 1, 'not reached')}, {fmt(km['median_ci95'][1], 1, 'not reached')}]"]
+        for grouping in ("by_condition", "by_feedback") for group, km in conv[grouping].items()
+    ]
+    lr = conv["logrank"]
+    return (_table(["group", "sessions", "converged", "censored", "median iterations", "95 % CI"], rows)
+            + f"<p>Log-rank test, DOT vs non-DOT: χ²(1) = {fmt(lr['statistic'], 3)}, p = {_p(lr['p_value'])}.</p>")
+
+
+def _table1_html(table1: dict) -> str:
+    groups = list(table1["groups"])
+    rows = [[table1["questions"][item]] + [
+        f"{fmt(table1['groups'][g][item]['mean'])} ({fmt(table1['groups'][g][item]['sd'])})" for g in groups
+    ] for item in table1["items"]]
+    return _table(["question"] + [f"{g} mean (SD)" for g in groups], rows)
+
+
+def _sam_html(fig4: dict) -> str:
+    groups = list(fig4["groups"])
+    rows = [[d] + [f"{fmt(fig4['groups'][g][d]['mean'])} ± {fmt(fig4['groups'][g][d]['se'])} "
+                   f"(n={fig4['groups'][g][d]['n']})" for g in groups] for d in fig4["dimensions"]]
+    return _table(["dimension"] + [f"{g} mean ± SE" for g in groups], rows)
+
+
+_STYLE = """
+body{font-family:system-ui,sans-serif;max-width:60rem;margin:2rem auto;padding:0 1rem;color:#111;line-height:1.45}
+table{border-collapse:collapse;margin:0.5rem 0 1rem}td,th{border:1px solid #999;padding:0.25rem 0.5rem;text-align:left}
+th{background:#e8eef3}img{max-width:100%}.banner{background:#7c2d12;color:#fff;padding:0.75rem 1rem;font-weight:bold}
+.warnings li{color:#7c2d12}
+"""
+
+
+def render_html(result: dict, figure_paths: dict[str, list[Path]]) -> str:
+    title = f"BabbleLab analysis: {result['study']}" + (" (SIMULATED)" if result["simulated"] else "")
+    counts = result["sessions"]
+    parts = [
+        "<!doctype html>", '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>{html.escape(title)}</title><style>{_STYLE}</style></head><body>",
+    ]
+    if result["simulated"]:
+        parts.append('<p class="banner" role="alert">SIMULATED DATA: these sessions were run with model '
+                     "caregivers, not people.</p>")
+    if result["mixed_simulated_and_real"]:
+        parts.append('<p class="banner" role="alert">MIXED DATA: simulated and real sessions are analysed together.</p>')
+    by_condition = ", ".join(f"{c}: {n}" for c, n in counts["by_condition"].items())
+    parts += [
+        f"<h1>{html.escape(title)}</h1>",
+        f"<p>{counts['total']} sessions ({html.escape(by_condition)}); {counts['censored']} did not converge "
+        f"(censored); policies: {html.escape(', '.join(counts['policies']))}. Bootstrap: "
+        f"{result['bootstrap_resamples']} resamples, seed {result['seed']}.</p>",
+        "<h2>Fig. 3: learning curves</h2>", _image(figure_paths["fig3"][0], "Fig. 3 mean MAR per condition"),
+        "<h2>Time to convergence</h2>", _image(figure_paths["survival"][0], "Kaplan–Meier curves"),
+        _convergence_html(result), "<h2>DOT vs non-DOT</h2>", _tests_html(result),
+    ]
+    for policy, block in result.get("by_policy", {}).items():
+        parts += [f"<h3>Policy {html.escape(policy)}</h3>", _tests_html(block), _convergence_html(block)]
+    parts += [
+        "<h2>Fig. 4: Self-Assessment Manikin</h2>", _image(figure_paths["fig4"][0], "Fig. 4 SAM means"),
+        _sam_html(result["fig4"]), "<h2>Table 1: Likert items (1 negative, 5 positive)</h2>",
+        _table1_html(result["table1"]), "<h2>Notes and warnings</h2>", '<ul class="warnings">',
+        *(f"<li>{html.escape(n)}</li>" for n in result["notes"] + result["warnings"] + _test_warnings(result)),
+        "</ul>", f"<p>Methods and the keys of stats.json: docs/analysis.md ({html.escape(result['schema'])}).</p>",
+        "</body></html>",
+    ]
+    return "\n".join(parts) + "\n"
+
+
+def _test_warnings(result: dict) -> list[str]:
+    seen: list[str] = []
+    for scope, block in _scopes(result):
+        for outcome in OUTCOMES:
+            for name in TESTS:
+                for note in block["outcomes"][outcome][name]["warnings"]:
+                    line = f"{scope}, {outcome}, {name}: {note}"
+                    if line not in seen:
+                        seen.append(line)
+    return seen
