@@ -20,17 +20,16 @@ import threading
 from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
-from datetime import timezone
 from typing import Any, TypeVar
 
-from sqlalchemy import Engine, select
+from sqlalchemy import Engine
 from sqlalchemy.exc import IntegrityError, OperationalError
 from sqlalchemy.orm import Session as DBSession
 
 from babblelab.session import Event, GiveError, QuestionnaireError, Session, SessionOver, StaleIteration
 from babblelab.store import repo
 from babblelab.store.db import read_only_factory, session_factory
-from babblelab.store.models import EventRow, SessionRow, StudyRow, utcnow
+from babblelab.store.models import SessionRow, StudyRow, utcnow
 from babblelab.study import Study, parse_study
 from babblelab.study.config import LIKERT_ITEMS
 from babblelab.server.schemas import (
@@ -175,9 +174,8 @@ class LiveService:
             if stored is not None:
                 return stored  # a resend: answered from the log, nothing applied
             self._check_can_give(ctx, request)
+            # Only a client-measured time is recorded: the server's own clock is in the events' ``at``.
             reaction = request.reaction_time_ms
-            if reaction is None:
-                reaction = self._server_reaction_time(ctx)
 
             def apply() -> None:
                 try:
@@ -292,16 +290,6 @@ class LiveService:
         if request.object not in {o.id for o in ctx.study.objects}:
             known = ", ".join(o.id for o in ctx.study.objects)
             raise ApiError(422, f"unknown object {request.object!r}; objects are {known}")
-
-    def _server_reaction_time(self, ctx: Context) -> float | None:
-        """Time since the pending prompt was stored (includes playback and network)."""
-        babbled = [e for e in ctx.engine.events if e.type == "babbled"]
-        if not babbled:
-            return None
-        at = ctx.db.scalar(select(EventRow.at).where(EventRow.session_id == ctx.row.id, EventRow.seq == babbled[-1].seq))
-        if at is None:
-            return None
-        return round((utcnow() - at.astimezone(timezone.utc)).total_seconds() * 1000.0, 1)
 
     def _decode_image(self, text: str | None) -> bytes | None:
         if text is None or text == "":

@@ -96,7 +96,7 @@ class GiveRequest(_Body):
     image: str | None = Field(None, description="Optional base64 PNG (or a data: URL) of the robot's view.")
     reaction_time_ms: float | None = Field(
         None, ge=0, le=86_400_000,
-        description="Optional client-measured time from the prompt to the choice; else measured by the server.",
+        description="Optional client-measured time from the prompt to the choice (ms).",
     )
 
 

@@ -1,0 +1,35 @@
+"""``babblelab export STUDY --out DIR``: the tidy export of a live study from the database."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "export", help="export a live study (trials, sessions, questionnaires, events, codebook)",
+        description="Write trials.csv, sessions.csv, questionnaires.csv, events.jsonl, codebook.csv, "
+                    "dataset_description.json (Psych-DS) and study.json for STUDY. Pilot sessions are left "
+                    "out unless --include-pilot, which writes them to DIR/pilot/.")
+    parser.add_argument("study", metavar="STUDY", help="study slug")
+    parser.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    parser.add_argument("--db", metavar="URL", help="database URL (default: $BABBLELAB_DATABASE_URL or ./var/babblelab.sqlite)")
+    parser.add_argument("--include-pilot", action="store_true", help="also export pilot sessions, into DIR/pilot/")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from babblelab.errors import UserError
+    from babblelab.store import open_store
+    from babblelab.store.export import export_study
+
+    engine = open_store(args.db)
+    try:
+        counts = export_study(engine, args.study, args.out, include_pilot=args.include_pilot)
+    except OSError as error:
+        raise UserError(f"cannot write {args.out}: {error}") from None
+    finally:
+        engine.dispose()
+    print(json.dumps({"out": args.out, **counts}))
+    return 0

@@ -1,0 +1,53 @@
+"""``babblelab serve``: the live experiment server (FastAPI on uvicorn)."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import re
+
+from babblelab.errors import UserError
+
+_TOKEN_IN_QUERY = re.compile(r"(token=)[^&\s\"]+")
+
+
+class RedactTokens(logging.Filter):
+    """The WebSocket carries its token in the query string; keep it out of access logs."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if isinstance(record.args, tuple):
+            record.args = tuple(_TOKEN_IN_QUERY.sub(r"\1REDACTED", a) if isinstance(a, str) else a for a in record.args)
+        record.msg = _TOKEN_IN_QUERY.sub(r"\1REDACTED", str(record.msg))
+        return True
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "serve", help="run the live study server",
+        description="Run the participant/admin API, WebSocket and web app. The database schema is migrated at start.",
+    )
+    parser.add_argument("--db", metavar="URL", help="database URL (default: $BABBLELAB_DATABASE_URL, "
+                        "else sqlite:///./var/babblelab.sqlite); PostgreSQL: postgresql+psycopg://USER:PW@HOST/DB")
+    parser.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
+    parser.add_argument("--port", type=int, default=8000, help="port (default 8000)")
+    parser.add_argument("--audio-dir", metavar="DIR", help="cache of spoken words (default ./var/audio)")
+    parser.add_argument("--max-image-bytes", type=int, default=2 * 1024 * 1024, help="largest accepted PNG (bytes)")
+    parser.add_argument("--log-level", default="info", choices=["critical", "error", "warning", "info", "debug"])
+    parser.add_argument("--no-access-log", action="store_true", help="do not log each request")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from babblelab.server.app import BODY_OVERHEAD, create_app
+
+    if not 0 < args.port < 65536:
+        raise UserError(f"--port must be 1–65535, got {args.port}")
+    if args.max_image_bytes <= 0:
+        raise UserError("--max-image-bytes must be positive")
+    app = create_app(args.db, max_image_bytes=args.max_image_bytes, audio_dir=args.audio_dir)
+    logging.getLogger("uvicorn.access").addFilter(RedactTokens())
+    uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level, access_log=not args.no_access_log,
+                ws_max_size=(args.max_image_bytes * 4) // 3 + BODY_OVERHEAD, timeout_graceful_shutdown=5)
+    return 0

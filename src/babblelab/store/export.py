@@ -1,0 +1,82 @@
+"""Export of a live study from the database, through the shared ``babblelab.export`` writer.
+
+Real and pilot data are kept apart: the main folder holds only real sessions; with
+``include_pilot`` the pilot sessions go to a ``pilot/`` subfolder of their own (each row
+also flagged ``pilot = true``), so no analysis can mix them by accident. Exports are
+pseudonymous: participant and session ids only, never tokens or invite codes.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy import Engine
+
+from babblelab.errors import UserError
+from babblelab.export import SessionRecord, write_export
+from babblelab.session.events import Event
+from babblelab.store import repo
+from babblelab.store.db import read_only_factory
+from babblelab.study import parse_study
+
+
+def build_records(engine: Engine, slug: str, pilot: bool) -> tuple[list[SessionRecord], dict[str, Any]]:
+    """Session records (real or pilot ones) of one study, with its title and config for the description."""
+    with read_only_factory(engine)() as db, db.begin():
+        study_row = repo.study_by_slug(db, slug)
+        if study_row is None:
+            raise UserError(f"no study {slug!r} in this database")
+        study = parse_study(study_row.config_toml, source=f"study {slug}")
+        records = []
+        for row in repo.sessions_of_study(db, study_row.id, include_pilot=True):
+            if row.pilot != pilot:
+                continue
+            events = repo.events_of(db, row.id)
+            if not events:
+                continue
+            records.append(SessionRecord(
+                study=slug, session=row.id, participant=row.participant_id, pilot=row.pilot,
+                events=[Event(e.seq, e.type, e.data) for e in events],
+                times=[e.at.isoformat() for e in events],
+                window=study.end.window, criterion=study.end.criterion,
+            ))
+        meta = {"title": study_row.title, "config": study_row.config_json}
+    return records, meta
+
+
+def export_study(engine: Engine, slug: str, out_dir: str | Path, include_pilot: bool = False) -> dict[str, Any]:
+    """Write the export folder; returns counts per file (and per pilot folder)."""
+    out = Path(out_dir)
+    records, meta = build_records(engine, slug, pilot=False)
+    counts: dict[str, Any] = write_export(out, records, name=f"{meta['title']} ({slug})",
+                                          description=f"BabbleLab live study {slug!r}: real (non-pilot) sessions.")
+    _write_study_config(out, meta)
+    if include_pilot:
+        pilot_records, _ = build_records(engine, slug, pilot=True)
+        counts["pilot"] = write_export(out / "pilot", pilot_records, name=f"{meta['title']} ({slug}), pilot sessions",
+                                       description=f"BabbleLab live study {slug!r}: PILOT sessions only; not real data.")
+        _write_study_config(out / "pilot", meta)
+    return counts
+
+
+def _write_study_config(out: Path, meta: dict[str, Any]) -> None:
+    # The config is part of the data: with it and each session's seed every robot decision can be replayed.
+    (out / "study.json").write_text(json.dumps(meta["config"], indent=2, sort_keys=True) + "\n", encoding="utf-8")
+
+
+def export_zip(engine: Engine, slug: str, include_pilot: bool = False) -> bytes:
+    """The export folder as zip bytes (for the admin download)."""
+    with tempfile.TemporaryDirectory(prefix="babblelab-export-") as tmp:
+        root = Path(tmp) / slug
+        export_study(engine, slug, root, include_pilot)
+        buffer = io.BytesIO()
+        with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
+            for path in sorted(root.rglob("*")):
+                if path.is_file():
+                    archive.write(path, path.relative_to(Path(tmp)).as_posix())
+        return buffer.getvalue()
