@@ -81,7 +81,7 @@ def compute_stats(data: StudyData, *, seed: int, n_resamples: int, include_pilot
         "fig3": metrics.mar_curves(data.trials, sessions),
         "fig4": _fig4(data),
         "table1": _table1(data),
-        "notes": list(data.notes) + _unused_feedback_notes(sessions),
+        "notes": list(data.notes) + _unused_feedback_notes(sessions) + _running_notes(sessions),
     }
     policies = sorted(set(sessions["policy"]))
     if len(policies) > 1:
@@ -110,6 +110,13 @@ def _unused_feedback_notes(sessions: pd.DataFrame) -> list[str]:
         return []
     values = ", ".join(sorted(repr(v) for v in set(other["feedback"])))
     return [f"{len(other)} session(s) with feedback {values} are described but not in the DOT vs non-DOT tests"]
+
+
+def _running_notes(sessions: pd.DataFrame) -> list[str]:
+    running = int((sessions["end_reason"] == "running").sum()) if "end_reason" in sessions.columns else 0
+    if not running:
+        return []
+    return [f"{running} session(s) are still running: they are censored at their current iteration"]
 
 
 def _policy_block(sessions, seed, n_resamples, warnings, policy) -> dict:

@@ -172,17 +172,31 @@ def welch_t(x, y, labels: Sequence[str] = ("x", "y")) -> GroupComparison:
 
 
 # --------------------------------------------------------------------------- bootstrap
-def _jackknife_values(x: np.ndarray, y: np.ndarray, statistic) -> list[np.ndarray]:
-    """Leave-one-out statistics, one array per group (the other group kept whole)."""
-    def leave_one_out(sample: np.ndarray) -> np.ndarray:
-        keep = ~np.eye(len(sample), dtype=bool)
-        return sample[np.nonzero(keep)[1].reshape(len(sample), len(sample) - 1)]
+def _leave_one_out_rows(sample: np.ndarray, rows: range) -> np.ndarray:
+    """Rows of the jackknife: row i is ``sample`` without element i (for i in ``rows``)."""
+    keep = np.ones((len(rows), len(sample)), dtype=bool)
+    keep[np.arange(len(rows)), np.asarray(rows)] = False
+    return np.broadcast_to(sample, keep.shape)[keep].reshape(len(rows), len(sample) - 1)
 
-    x_loo, y_loo = leave_one_out(x), leave_one_out(y)
-    return [
-        statistic(x_loo, np.broadcast_to(y, (len(x), len(y)))),
-        statistic(np.broadcast_to(x, (len(y), len(x))), y_loo),
-    ]
+
+def _jackknife_values(x: np.ndarray, y: np.ndarray, statistic) -> list[np.ndarray]:
+    """Leave-one-out statistics, one array per group (the other group kept whole), in chunks."""
+    values = []
+    for sample, other, sample_first in ((x, y, True), (y, x, False)):
+        step = _chunk_rows(len(sample) + len(other))
+        parts = []
+        for start in range(0, len(sample), step):
+            rows = range(start, min(start + step, len(sample)))
+            left_out = _leave_one_out_rows(sample, rows)
+            whole = np.broadcast_to(other, (len(rows), len(other)))
+            parts.append(statistic(left_out, whole) if sample_first else statistic(whole, left_out))
+        values.append(np.concatenate(parts))
+    return values
+
+
+def _chunk_rows(width: int, budget: int = 2_000_000) -> int:
+    """Rows per chunk so that a chunk holds about ``budget`` numbers."""
+    return max(1, budget // max(width, 1))
 
 
 def _bca_levels(x, y, statistic, theta_hat: float, theta_boot: np.ndarray) -> tuple[float, float]:
@@ -219,10 +233,7 @@ def bootstrap_interval(
     n1, n2 = len(x), len(y)
     if n1 == 0 or n2 == 0:
         return (math.nan, math.nan), method, ["bootstrap interval undefined: a group is empty"]
-    rng = np.random.default_rng(seed)
-    x_boot = x[rng.integers(0, n1, (n_resamples, n1))]
-    y_boot = y[rng.integers(0, n2, (n_resamples, n2))]
-    theta_boot = np.asarray(statistic(x_boot, y_boot), dtype=float)
+    theta_boot = _bootstrap_distribution(x, y, statistic, seed, n_resamples)
     notes: list[str] = []
     levels = (0.025, 0.975)
     if method == "bca":
@@ -240,6 +251,23 @@ def bootstrap_interval(
                 method = "percentile"
     low, high = np.quantile(theta_boot, levels)
     return (float(low), float(high)), method, notes
+
+
+def _bootstrap_distribution(x, y, statistic, seed: int, n_resamples: int) -> np.ndarray:
+    """The statistic on each resample. The draws are those of ``scipy.stats.bootstrap`` with
+    ``rng=default_rng(seed)``: all x index rows first, then all y rows. Two generators walk that
+    one stream in step (the y one skips the x draws first), so memory stays bounded."""
+    n1, n2 = len(x), len(y)
+    step = _chunk_rows(n1 + n2)
+    x_rng, y_rng = np.random.default_rng(seed), np.random.default_rng(seed)
+    for start in range(0, n_resamples, step):
+        y_rng.integers(0, n1, (min(step, n_resamples - start), n1))
+    theta = np.empty(n_resamples)
+    for start in range(0, n_resamples, step):
+        rows = min(step, n_resamples - start)
+        x_rows, y_rows = x_rng.integers(0, n1, (rows, n1)), y_rng.integers(0, n2, (rows, n2))
+        theta[start:start + rows] = statistic(x[x_rows], y[y_rows])
+    return theta
 
 
 def mean_difference(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -272,19 +300,14 @@ def bootstrap_diff(
 
 
 # --------------------------------------------------------------------------- Mann–Whitney
-def rank_biserial(x: np.ndarray, y: np.ndarray, chunk: int = 512) -> np.ndarray:
-    """P(x > y) − P(x < y) along the last axis, vectorised over leading axes, in chunks."""
+def rank_biserial(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """P(x > y) − P(x < y) along the last axis (vectorised), from the U of x: 2U/(n1·n2) − 1."""
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    if x.ndim == 1 and y.ndim == 1:
-        return np.mean(np.sign(x[:, None] - y[None, :]))
     lead = np.broadcast_shapes(x.shape[:-1], y.shape[:-1])
-    x2 = np.broadcast_to(x, lead + x.shape[-1:]).reshape(-1, x.shape[-1])
-    y2 = np.broadcast_to(y, lead + y.shape[-1:]).reshape(-1, y.shape[-1])
-    out = np.concatenate([
-        np.mean(np.sign(x2[i:i + chunk, :, None] - y2[i:i + chunk, None, :]), axis=(1, 2))
-        for i in range(0, len(x2), chunk)
-    ])
-    return out.reshape(lead)
+    n1, n2 = x.shape[-1], y.shape[-1]
+    pooled = np.concatenate([np.broadcast_to(x, lead + (n1,)), np.broadcast_to(y, lead + (n2,))], axis=-1)
+    u_x = sps.rankdata(pooled, axis=-1)[..., :n1].sum(axis=-1) - n1 * (n1 + 1) / 2
+    return 2 * u_x / (n1 * n2) - 1
 
 
 @lru_cache(maxsize=64)
