@@ -1,0 +1,245 @@
+"""The two-group statistics agree with SciPy / statsmodels on the same numbers (to 1e-9)."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from scipy import special
+from scipy import stats as sps
+from statsmodels.stats.meta_analysis import effectsize_smd
+
+from babblelab.analysis import stats
+
+TOL = 1e-9
+
+# name -> (x, y): generic, ties, identical groups, a group of 2, unequal sizes
+SAMPLES = {
+    "generic": ([0.61, 0.72, 0.55, 0.9, 0.48, 0.77], [0.41, 0.52, 0.38, 0.6, 0.45]),
+    "ties": ([1.0, 2.0, 2.0, 3.0, 3.0, 3.0], [2.0, 2.0, 1.0, 1.0, 3.0]),
+    "equal_groups": ([0.2, 0.4, 0.9, 0.5], [0.2, 0.4, 0.9, 0.5]),
+    "group_of_two": ([0.8, 0.95], [0.3, 0.5, 0.45]),
+    "two_and_two": ([0.8, 0.95], [0.3, 0.5]),
+    "larger": (list(np.random.default_rng(7).normal(0.6, 0.2, 23)), list(np.random.default_rng(8).normal(0.45, 0.3, 31))),
+}
+
+
+def close(a, b, tol=TOL):
+    return math.isclose(a, b, rel_tol=tol, abs_tol=tol)
+
+
+def scipy_stat(function):
+    """Adapt our last-axis statistic to scipy.stats.bootstrap's ``axis`` keyword."""
+    return lambda a, b, axis: function(np.moveaxis(a, axis, -1), np.moveaxis(b, axis, -1))
+
+
+# --------------------------------------------------------------------------- Welch's t
+@pytest.mark.parametrize("name", SAMPLES)
+def test_welch_t_matches_scipy(name):
+    x, y = SAMPLES[name]
+    ours = stats.welch_t(x, y)
+    reference = sps.ttest_ind(x, y, equal_var=False)
+    interval = reference.confidence_interval(0.95)
+    assert close(ours.statistic, reference.statistic)
+    assert close(ours.p_value, reference.pvalue)
+    assert close(ours.details["df"], reference.df)
+    assert close(ours.details["mean_difference_ci95_low"], interval.low)
+    assert close(ours.details["mean_difference_ci95_high"], interval.high)
+    assert ours.n == (len(x), len(y))
+
+
+def test_welch_t_with_one_value_is_nan_with_a_warning_but_keeps_the_rest():
+    result = stats.welch_t([0.5], [0.1, 0.3, 0.2], labels=("dot", "nondot"))
+    assert math.isnan(result.statistic) and math.isnan(result.p_value)
+    assert any("one value" in note for note in result.warnings)
+    assert any("'dot' has only 1 value" in note for note in result.warnings)
+    assert close(result.details["mean_difference"], 0.5 - 0.2)
+
+
+def test_welch_t_with_zero_variance_in_both_groups_is_undefined():
+    result = stats.welch_t([1.0, 1.0, 1.0], [0.0, 0.0])
+    assert math.isnan(result.statistic)
+    assert any("zero variance" in note for note in result.warnings)
+    assert any("Hedges' g is undefined" in note for note in result.warnings)
+
+
+def test_empty_group_gives_nan_and_says_so():
+    result = stats.welch_t([], [1.0, 2.0], labels=("dot", "nondot"))
+    assert math.isnan(result.statistic) and math.isnan(result.effect_size)
+    assert any("'dot' has no values" in note for note in result.warnings)
+
+
+def test_large_groups_get_no_small_sample_warning():
+    x, y = SAMPLES["larger"]
+    assert stats.welch_t(x, y).warnings == ()
+
+
+def test_missing_values_are_refused_with_the_group_named():
+    with pytest.raises(ValueError, match="'dot'"):
+        stats.welch_t([1.0, math.nan], [1.0, 2.0], labels=("dot", "nondot"))
+
+
+def test_results_are_frozen():
+    result = stats.welch_t(*SAMPLES["generic"])
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        result.statistic = 0.0
+    with pytest.raises(TypeError):
+        result.details["df"] = 1.0
+
+
+# --------------------------------------------------------------------------- Hedges' g
+@pytest.mark.parametrize("name", [n for n in SAMPLES if n != "equal_groups"])
+def test_hedges_g_is_statsmodels_d_times_the_exact_correction(name):
+    x, y = np.array(SAMPLES[name][0]), np.array(SAMPLES[name][1])
+    n1, n2 = len(x), len(y)
+    smd_bc, _ = effectsize_smd(x.mean(), x.std(ddof=1), n1, y.mean(), y.std(ddof=1), n2)
+    cohens_d = smd_bc / (1 - 3 / (4 * (n1 + n2) - 9))  # statsmodels applies the approximate J
+    df = n1 + n2 - 2
+    exact_j = special.gamma(df / 2) / (math.sqrt(df / 2) * special.gamma((df - 1) / 2))
+    g, _, notes = stats.hedges_g(x, y)
+    assert close(g, exact_j * cohens_d)
+    assert notes == []
+
+
+@pytest.mark.parametrize("name", [n for n in SAMPLES if n != "equal_groups"])
+def test_hedges_g_interval_inverts_the_noncentral_t(name):
+    x, y = np.array(SAMPLES[name][0]), np.array(SAMPLES[name][1])
+    n1, n2 = len(x), len(y)
+    df = n1 + n2 - 2
+    t_pooled = sps.ttest_ind(x, y, equal_var=True).statistic
+    g, (low, high), _ = stats.hedges_g(x, y)
+    j = stats.hedges_correction(df)
+    scale = math.sqrt(n1 * n2 / (n1 + n2))
+    assert low < g < high
+    assert close(float(sps.nct.cdf(t_pooled, df, low / j * scale)), 0.975)
+    assert close(float(sps.nct.cdf(t_pooled, df, high / j * scale)), 0.025)
+
+
+def test_hedges_g_interval_approaches_the_normal_approximation_for_large_groups():
+    x = np.random.default_rng(1).normal(0.5, 1, 400)
+    y = np.random.default_rng(2).normal(0.0, 1, 400)
+    g, (low, high), _ = stats.hedges_g(x, y)
+    smd, variance = effectsize_smd(x.mean(), x.std(ddof=1), 400, y.mean(), y.std(ddof=1), 400)
+    assert abs(g - smd) < 1e-3
+    assert abs(low - (smd - 1.959964 * math.sqrt(variance))) < 5e-3
+    assert abs(high - (smd + 1.959964 * math.sqrt(variance))) < 5e-3
+
+
+def test_hedges_g_for_identical_groups_is_zero_with_a_symmetric_interval():
+    g, (low, high), _ = stats.hedges_g(*SAMPLES["equal_groups"])
+    assert g == 0.0
+    assert close(low, -high)
+
+
+def test_hedges_g_is_undefined_below_four_values():
+    g, ci, notes = stats.hedges_g([1.0, 2.0], [3.0])
+    assert math.isnan(g) and all(math.isnan(v) for v in ci)
+    assert "at least 4" in notes[0]
+
+
+# --------------------------------------------------------------------------- Mann–Whitney
+@pytest.mark.parametrize("name", SAMPLES)
+def test_mann_whitney_matches_scipy_with_the_same_method(name):
+    x, y = SAMPLES[name]
+    ours = stats.mann_whitney(x, y, n_resamples=199)
+    scipy_method = "exact" if "exact" in ours.method else "asymptotic"
+    reference = sps.mannwhitneyu(x, y, alternative="two-sided", method=scipy_method, use_continuity=True)
+    assert close(ours.statistic, reference.statistic)
+    assert close(ours.p_value, reference.pvalue)
+    assert close(ours.effect_size, 2 * reference.statistic / (len(x) * len(y)) - 1)
+
+
+def test_method_choice_exact_without_ties_asymptotic_with_ties():
+    assert "exact" in stats.mann_whitney(*SAMPLES["generic"], n_resamples=99).method
+    assert "normal approximation" in stats.mann_whitney(*SAMPLES["ties"], n_resamples=99).method
+    big_x, big_y = np.arange(60) + 0.5, np.arange(50) * 1.01
+    assert "normal approximation" in stats.mann_whitney(big_x, big_y, n_resamples=99).method
+
+
+@pytest.mark.parametrize("n1,n2", [(1, 1), (2, 3), (4, 4), (8, 12), (20, 25), (3, 40)])
+def test_exact_mann_whitney_p_values_match_scipy_over_sizes(n1, n2):
+    values = np.random.default_rng(n1 * 100 + n2).permutation(n1 + n2) * 0.37
+    x, y = values[:n1], values[n1:]
+    ours = stats.mann_whitney(x, y, n_resamples=99)
+    assert "exact" in ours.method
+    assert close(ours.p_value, sps.mannwhitneyu(x, y, method="exact").pvalue)
+
+
+def test_rank_biserial_is_the_share_of_pairs_won_minus_lost():
+    x, y = map(np.array, SAMPLES["ties"])
+    won = sum(a > b for a in x for b in y)
+    lost = sum(a < b for a in x for b in y)
+    assert close(stats.mann_whitney(x, y, n_resamples=99).effect_size, (won - lost) / (len(x) * len(y)))
+
+
+def test_all_values_tied_gives_p_one_and_a_warning():
+    result = stats.mann_whitney([2.0, 2.0, 2.0], [2.0, 2.0], n_resamples=99)
+    assert result.p_value == sps.mannwhitneyu([2.0, 2.0, 2.0], [2.0, 2.0]).pvalue == 1.0
+    assert result.effect_size == 0.0
+    assert any("all values are tied" in note for note in result.warnings)
+
+
+@pytest.mark.parametrize("name", ["generic", "ties", "larger"])
+def test_rank_biserial_interval_matches_scipy_bootstrap(name):
+    x, y = map(np.array, SAMPLES[name])
+    ours = stats.mann_whitney(x, y, seed=42, n_resamples=999)
+    reference = sps.bootstrap((x, y), scipy_stat(stats.rank_biserial), vectorized=True, n_resamples=999,
+                              method="BCa", rng=np.random.default_rng(42)).confidence_interval
+    assert close(ours.ci95[0], reference.low) and close(ours.ci95[1], reference.high)
+
+
+# --------------------------------------------------------------------------- bootstrap
+@pytest.mark.parametrize("method,scipy_method", [("bca", "BCa"), ("percentile", "percentile")])
+@pytest.mark.parametrize("name", SAMPLES)
+def test_bootstrap_difference_matches_scipy_bootstrap(name, method, scipy_method):
+    x, y = map(np.array, SAMPLES[name])
+    ours = stats.bootstrap_diff(x, y, seed=2026, n_resamples=999, method=method)
+    reference = sps.bootstrap((x, y), scipy_stat(stats.mean_difference), vectorized=True, n_resamples=999,
+                              method=scipy_method, rng=np.random.default_rng(2026)).confidence_interval
+    assert close(ours.ci95[0], reference.low) and close(ours.ci95[1], reference.high)
+    assert close(ours.statistic, x.mean() - y.mean())
+    assert ours.p_value is None
+
+
+def test_bootstrap_draws_do_not_depend_on_chunking(monkeypatch):
+    x, y = map(np.array, SAMPLES["larger"])
+    whole = stats.bootstrap_diff(x, y, seed=5, n_resamples=500).ci95
+    monkeypatch.setattr(stats, "_chunk_rows", lambda width, budget=0: 7)
+    assert stats.bootstrap_diff(x, y, seed=5, n_resamples=500).ci95 == whole
+
+
+def test_bootstrap_is_reproducible_by_seed_and_varies_across_seeds():
+    x, y = SAMPLES["generic"]
+    first = stats.bootstrap_diff(x, y, seed=1, n_resamples=999).ci95
+    assert stats.bootstrap_diff(x, y, seed=1, n_resamples=999).ci95 == first
+    assert stats.bootstrap_diff(x, y, seed=2, n_resamples=999).ci95 != first
+
+
+def test_degenerate_bootstrap_falls_back_to_percentile_and_says_so():
+    result = stats.bootstrap_diff([0.5, 0.5, 0.5], [0.25, 0.25], seed=0, n_resamples=199)
+    assert result.ci95 == (0.25, 0.25)
+    assert "percentile" in result.ci95_method
+    assert any("percentile interval used instead" in note for note in result.warnings)
+
+
+def test_complete_separation_of_a_group_of_two_gives_the_degenerate_r_interval():
+    result = stats.mann_whitney([0.8, 0.95], [0.3, 0.5, 0.45], seed=1, n_resamples=199)
+    assert result.effect_size == 1.0 and result.ci95 == (1.0, 1.0)
+    assert any("percentile interval used instead" in note for note in result.warnings)
+
+
+def test_a_group_of_one_uses_the_percentile_interval_with_a_warning():
+    # scipy refuses a one-value sample; resampling it draws no random numbers, so the interval
+    # is 0.9 minus the percentile interval of the bootstrap mean of y alone.
+    x, y = np.array([0.9]), np.array([0.1, 0.4, 0.3])
+    result = stats.bootstrap_diff(x, y, seed=3, n_resamples=999)
+    reference = sps.bootstrap((y,), np.mean, n_resamples=999, method="percentile",
+                              rng=np.random.default_rng(3)).confidence_interval
+    assert close(result.ci95[0], 0.9 - reference.high) and close(result.ci95[1], 0.9 - reference.low)
+    assert any("2+ values" in note for note in result.warnings)
+
+
+def test_compare_groups_has_the_stable_test_keys():
+    results = stats.compare_groups(*SAMPLES["generic"], seed=0, n_resamples=99)
+    assert list(results) == ["welch_t", "mann_whitney", "bootstrap_diff"]
+    assert {r.effect_size_name for r in results.values()} == {"hedges_g", "rank_biserial_r", "mean_difference"}
