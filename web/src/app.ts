@@ -1,0 +1,390 @@
+/**
+ * The participant app's controller: loads the session from the server, decides the
+ * screen with flow.ts, and runs trials (give -> robot's eye image -> feedback).
+ */
+import { ApiClient, ApiError, NetworkError } from './api';
+import { AudioPlayer } from './audio';
+import { EMPTY_PROGRESS, nextQuestionnaireStep, parseProgress, screenFor, type LocalProgress, type PageRuntime, type QuestionnaireStep, type Screen } from './flow';
+import { h } from './dom';
+import * as screens from './screens';
+import type { Stage } from './scene';
+import type { GiveReply, ObjectId, Prompt, QuestionnaireAnswers, SessionState } from './types';
+
+export interface TestHook {
+  state: { screen: Screen | 'error'; phase: string | null; iteration: number | null; word: string | null; busy: boolean; lastOutcome: GiveReply | null };
+  firstFrameAt: number | null;
+  lastFeedbackFrameAt: number | null;
+  lastGiveReplyAt: number | null;
+}
+
+export interface AppDeps {
+  root: HTMLElement;
+  announcer: HTMLElement;
+  api: ApiClient;
+  audio: AudioPlayer;
+  storage: Storage | null;
+  studySlug: string | null;
+  hook: TestHook;
+  reducedMotion: () => boolean;
+  createStage: (canvas: HTMLCanvasElement, objectIds: ObjectId[]) => Stage;
+}
+
+const tokenKey = (slug: string) => `babblelab:token:${slug}`;
+const progressKey = (sessionId: string) => `babblelab:progress:${sessionId}`;
+
+export class App {
+  private server: SessionState | null = null;
+  private local: LocalProgress = { ...EMPTY_PROGRESS };
+  private page: PageRuntime = { audioUnlocked: false, feedbackPlaying: false };
+  private screen: Screen | 'error' | null = null;
+  private trial: screens.TrialView | null = null;
+  private stage: Stage | null = null;
+  private readonly stageHost = h('div', { class: 'stage-host' });
+  private busy = false;
+  private spokenIteration: number | null = null;
+  /** An object whose give never reached the server: the next give resends it. */
+  private unsent: ObjectId | null = null;
+
+  constructor(private readonly d: AppDeps) {
+    document.addEventListener('keydown', (event) => this.onKey(event));
+  }
+
+  async boot(): Promise<void> {
+    this.show('loading', screens.loadingScreen());
+    try {
+      await this.connect();
+      this.render();
+    } catch (error) {
+      this.fail(error);
+    }
+  }
+
+  /** Use the stored or given token; join the study only if there is none (or it is dead). */
+  private async connect(): Promise<void> {
+    const { api, studySlug } = this.d;
+    if (!api.sessionToken && studySlug) {
+      const stored = this.read(tokenKey(studySlug));
+      if (stored) api.setToken(stored);
+    }
+    if (!api.sessionToken) {
+      if (!studySlug) throw new Error('This link is incomplete. Please use the full link you were given.');
+      await this.join(studySlug);
+    }
+    try {
+      this.setServer(await api.resume());
+    } catch (error) {
+      if (!(error instanceof ApiError && error.isAuthProblem && studySlug)) throw error;
+      await this.join(studySlug); // the stored session is gone (e.g. a reset server)
+      this.setServer(await api.resume());
+    }
+  }
+
+  private async join(slug: string): Promise<void> {
+    const reply = await this.d.api.join(slug);
+    this.write(tokenKey(slug), reply.session_token);
+  }
+
+  private setServer(state: SessionState): void {
+    const first = this.server?.session_id !== state.session_id;
+    this.server = state;
+    if (first) this.local = parseProgress(this.read(progressKey(state.session_id)));
+    this.updateHook();
+  }
+
+  private saveLocal(): void {
+    if (this.server) this.write(progressKey(this.server.session_id), JSON.stringify(this.local));
+  }
+
+  private render(): void {
+    const screen = screenFor(this.server, this.local, this.page);
+    if (screen === this.screen && screen === 'trial') {
+      this.updateTrial();
+      return;
+    }
+    this.show(screen, this.build(screen));
+    if (screen === 'trial') this.updateTrial();
+  }
+
+  private build(screen: Screen): HTMLElement {
+    const server = this.server;
+    if (!server) return screens.loadingScreen();
+    const study = server.study;
+    switch (screen) {
+      case 'loading':
+        return screens.loadingScreen();
+      case 'consent':
+        return screens.consentScreen(study, () => this.act(async () => this.setServer(await this.d.api.consent())));
+      case 'instructions':
+        return screens.instructionsScreen(study, () => this.finishInstructions());
+      case 'start':
+        this.ensureStage();
+        return screens.startScreen(this.stageHost, server.iteration > 1 || this.local.instructionsDone, () => void this.unlockAudio());
+      case 'trial':
+        return this.buildTrial();
+      case 'sam':
+        return screens.samScreen(this.local.sam, (dim, v) => this.draft(() => (this.local.sam[dim] = v)), () => this.nextStep('sam'), this.nextLabel('sam'));
+      case 'likert':
+        return screens.likertScreen(this.likertItems(), this.local.likert, (id, v) => this.draft(() => (this.local.likert[id] = v)), () => this.nextStep('likert'), this.nextLabel('likert'));
+      case 'comments':
+        return screens.commentsScreen(this.local.comments, (text) => this.draft(() => (this.local.comments = text)), () => this.submitQuestionnaire());
+      case 'finish':
+        return screens.finishScreen(() => this.submitQuestionnaire());
+      case 'debrief':
+        return screens.debriefScreen(study, server.completion_code);
+    }
+  }
+
+  private show(screen: Screen | 'error', content: HTMLElement): void {
+    const changed = this.screen !== null && screen !== this.screen;
+    if (screen !== 'trial') this.trial = null;
+    if (screen !== 'trial' && screen !== 'start') this.stage?.stop();
+    this.screen = screen;
+    this.d.root.replaceChildren(content);
+    this.updateHook();
+    // Move focus to the new heading so keyboard and screen-reader users start at the top.
+    if (changed) content.querySelector<HTMLElement>('h1')?.focus();
+    window.scrollTo?.(0, 0);
+  }
+
+  private finishInstructions(): void {
+    this.local.instructionsDone = true;
+    this.saveLocal();
+    this.render();
+  }
+
+  private async unlockAudio(): Promise<void> {
+    await Promise.race([this.d.audio.unlock(), wait(1500)]);
+    // Even without a working audio device the participant must be able to go on.
+    this.page.audioUnlocked = true;
+    this.render();
+  }
+
+  private ensureStage(): void {
+    if (this.stage || !this.server) return;
+    const canvas = h('canvas', { class: 'stage', role: 'img', 'aria-label': 'The robot behind a table with a cookie, a drink and a teddy bear' });
+    this.stageHost.replaceChildren(canvas);
+    try {
+      this.stage = this.d.createStage(canvas, this.server.study.objects.map((o) => o.id));
+      canvas.addEventListener('click', (e) => this.onCanvasClick(e));
+    } catch (error) {
+      console.warn('babblelab: 3D view unavailable', error);
+      this.stageHost.replaceChildren(h('p', { class: 'no-3d' }, 'The 3D view cannot be shown on this device. You can still use the buttons below.'));
+      return;
+    }
+    this.stage.start();
+  }
+
+  private buildTrial(): HTMLElement {
+    this.ensureStage();
+    this.stage?.start();
+    this.trial = screens.trialScreen(this.server!.study, this.stageHost, (id) => void this.give(id), () => void this.speak(true));
+    return this.trial.root;
+  }
+
+  private updateTrial(): void {
+    const view = this.trial;
+    const prompt = this.server?.prompt;
+    if (!view || !prompt) return;
+    view.title.textContent = `Round ${prompt.iteration}`;
+    if (view.caption) view.caption.textContent = `The robot says: “${prompt.word}”`;
+    if (!this.busy) view.status.textContent = 'Listen to the robot, then give it what you think it wants.';
+    for (const button of view.buttons.values()) button.setAttribute('aria-disabled', String(this.busy));
+    view.replay.setAttribute('aria-disabled', String(this.busy));
+    void this.speak(false);
+  }
+
+  /** Babble the current word, once per iteration unless asked again. */
+  private async speak(again: boolean): Promise<void> {
+    const prompt = this.server?.prompt;
+    if (!prompt || this.busy || (!again && this.spokenIteration === prompt.iteration)) return;
+    this.spokenIteration = prompt.iteration;
+    await this.d.audio.play(prompt.audio_url);
+  }
+
+  private onKey(event: KeyboardEvent): void {
+    if (this.screen !== 'trial' || event.altKey || event.ctrlKey || event.metaKey) return;
+    const target = event.target as HTMLElement | null;
+    if (target && (target.tagName === 'TEXTAREA' || target.tagName === 'INPUT')) return;
+    const object = this.server?.study.objects.find((o) => o.key === event.key);
+    if (object) {
+      event.preventDefault();
+      void this.give(object.id);
+    }
+  }
+
+  private onCanvasClick(event: MouseEvent): void {
+    if (this.screen !== 'trial') return;
+    const id = this.stage?.pickAt(event.clientX, event.clientY);
+    if (id) void this.give(id);
+  }
+
+  /** One trial's second half: hand over, let the robot see, send, show feedback. */
+  private async give(chosen: ObjectId): Promise<void> {
+    const prompt = this.server?.prompt;
+    if (this.busy || !prompt || this.screen !== 'trial') return;
+    const id = this.unsent ?? chosen;
+    this.setBusy(true, `You gave the ${this.labelOf(id)}. The robot is looking at it…`);
+    try {
+      await this.stage?.give(id);
+      const reply = await this.d.api.give(prompt.iteration, id, this.see(id));
+      this.d.hook.lastGiveReplyAt = performance.now();
+      this.unsent = null;
+      await this.showFeedback(reply);
+      await this.advance(reply);
+    } catch (error) {
+      await this.recoverFromGive(error, id);
+    }
+  }
+
+  private see(id: ObjectId): string | undefined {
+    try {
+      return this.stage?.captureEye(id);
+    } catch (error) {
+      console.warn('babblelab: robot eye failed', error);
+      return undefined;
+    }
+  }
+
+  private async showFeedback(reply: GiveReply): Promise<void> {
+    this.page.feedbackPlaying = true;
+    this.d.hook.state.lastOutcome = reply;
+    const message = reply.reward > 0 ? 'The robot is happy' : 'The robot is sad';
+    if (this.trial) this.trial.status.textContent = `${message}.`;
+    this.announce(message);
+    await Promise.all([this.stage?.playExpression(reply.expression) ?? wait(1200), this.d.audio.play(reply.sound_url)]);
+    await this.stage?.returnObjects();
+    this.page.feedbackPlaying = false;
+  }
+
+  private async advance(reply: GiveReply): Promise<void> {
+    const server = this.server!;
+    if (reply.ended || !reply.next) {
+      this.setServer(await this.d.api.resume());
+    } else {
+      this.setServer({ ...server, iteration: reply.next.iteration, prompt: reply.next, last_outcome: reply });
+    }
+    this.setBusy(false);
+    this.render();
+  }
+
+  /** A refused give (e.g. a stale iteration after another tab moved on): resync from the server. */
+  private async recoverFromGive(error: unknown, id: ObjectId): Promise<void> {
+    this.page.feedbackPlaying = false;
+    await this.stage?.returnObjects();
+    this.setBusy(false);
+    if (error instanceof NetworkError) {
+      // The server may or may not have it: resending the same choice is safe, a new one is not.
+      this.unsent = id;
+      const status = `The connection was lost. Press any object button to send your choice (the ${this.labelOf(id)}) again.`;
+      if (this.trial) this.trial.status.textContent = status;
+      return;
+    }
+    this.unsent = null;
+    try {
+      this.setServer(await this.d.api.resume());
+      this.render();
+    } catch (again) {
+      this.fail(again);
+    }
+  }
+
+  private setBusy(busy: boolean, status?: string): void {
+    this.busy = busy;
+    if (this.trial && status) this.trial.status.textContent = status;
+    if (this.trial) {
+      for (const button of this.trial.buttons.values()) button.setAttribute('aria-disabled', String(busy));
+      this.trial.replay.setAttribute('aria-disabled', String(busy));
+    }
+    this.updateHook();
+  }
+
+  private announce(message: string): void {
+    this.d.announcer.textContent = '';
+    // A fresh text node after clearing makes screen readers repeat identical messages.
+    setTimeout(() => (this.d.announcer.textContent = message), 50);
+  }
+
+  private draft(change: () => void): void {
+    change();
+    this.saveLocal();
+  }
+
+  private nextLabel(step: QuestionnaireStep): string {
+    return nextQuestionnaireStep(this.server!.study, step) === 'finish' ? 'Submit answers' : 'Continue';
+  }
+
+  private nextStep(step: QuestionnaireStep): void {
+    const next = nextQuestionnaireStep(this.server!.study, step);
+    if (next === 'finish') {
+      void this.submitQuestionnaire();
+      return;
+    }
+    this.local.questionnaireStep = next;
+    this.saveLocal();
+    this.render();
+  }
+
+  private likertItems() {
+    const items = this.server?.study.likert_items;
+    return items && items.length > 0 ? items : screens.DEFAULT_LIKERT_ITEMS;
+  }
+
+  private async submitQuestionnaire(): Promise<void> {
+    const q = this.server!.study.questionnaires;
+    const answers: QuestionnaireAnswers = {};
+    if (q.sam) answers.sam = this.local.sam as QuestionnaireAnswers['sam'];
+    if (q.likert) answers.likert = this.local.likert;
+    if (q.comments) answers.comments = this.local.comments;
+    await this.act(async () => this.setServer(await this.d.api.questionnaire(answers)));
+  }
+
+  /** Run a server action, then re-render; a failure shows the error screen. */
+  private async act(action: () => Promise<void>): Promise<void> {
+    try {
+      await action();
+      this.render();
+    } catch (error) {
+      this.fail(error);
+    }
+  }
+
+  private fail(error: unknown): void {
+    console.error('babblelab:', error);
+    const message =
+      error instanceof ApiError ? error.detail : error instanceof NetworkError ? 'The server could not be reached. Please check your connection.' : error instanceof Error ? error.message : String(error);
+    this.show('error', screens.errorScreen(message, () => void this.boot()));
+  }
+
+  private labelOf(id: ObjectId): string {
+    return (this.server?.study.objects.find((o) => o.id === id)?.label ?? id).toLowerCase();
+  }
+
+  private updateHook(): void {
+    const s = this.d.hook.state;
+    s.screen = this.screen ?? 'loading';
+    s.phase = this.server?.phase ?? null;
+    s.iteration = this.server?.prompt?.iteration ?? this.server?.iteration ?? null;
+    s.word = this.server?.prompt?.word ?? null;
+    s.busy = this.busy;
+  }
+
+  private read(key: string): string | null {
+    try {
+      return this.d.storage?.getItem(key) ?? null;
+    } catch {
+      return null;
+    }
+  }
+
+  private write(key: string, value: string): void {
+    try {
+      this.d.storage?.setItem(key, value);
+    } catch {
+      // storage full or blocked: the server still holds the session
+    }
+  }
+}
+
+const wait = (ms: number) => new Promise<void>((resolve) => setTimeout(resolve, ms));
+
+export type { Prompt };

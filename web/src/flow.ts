@@ -1,0 +1,98 @@
+/**
+ * Which screen to show: a pure function of the server's session state, what this
+ * browser remembers (localStorage) and what only this page load knows. Reloading
+ * at any point recomputes the same screen, so nothing is repeated or skipped.
+ */
+import type { SamAnswers, SessionState, Study } from './types';
+
+export type QuestionnaireStep = 'sam' | 'likert' | 'comments';
+
+export type Screen =
+  | 'loading'
+  | 'consent'
+  | 'instructions'
+  | 'start'
+  | 'trial'
+  | QuestionnaireStep
+  | 'finish'
+  | 'debrief';
+
+/** Saved per session in localStorage: pre-trial progress and questionnaire drafts. */
+export interface LocalProgress {
+  instructionsDone: boolean;
+  questionnaireStep: QuestionnaireStep | null;
+  sam: Partial<SamAnswers>;
+  likert: Record<string, number>;
+  comments: string;
+}
+
+/** Lost on reload, by nature: audio must be unlocked again by a tap on every page load. */
+export interface PageRuntime {
+  audioUnlocked: boolean;
+  /** The last trial's feedback is still being shown, even if the server moved on. */
+  feedbackPlaying: boolean;
+}
+
+export const EMPTY_PROGRESS: LocalProgress = {
+  instructionsDone: false,
+  questionnaireStep: null,
+  sam: {},
+  likert: {},
+  comments: '',
+};
+
+export function questionnaireSteps(study: Study): QuestionnaireStep[] {
+  const all: QuestionnaireStep[] = ['sam', 'likert', 'comments'];
+  return all.filter((step) => study.questionnaires[step]);
+}
+
+/** The step after `step`, or 'finish' when the answers are ready to submit. */
+export function nextQuestionnaireStep(study: Study, step: QuestionnaireStep | null): QuestionnaireStep | 'finish' {
+  const steps = questionnaireSteps(study);
+  const index = step === null ? -1 : steps.indexOf(step);
+  return steps[index + 1] ?? 'finish';
+}
+
+/** Trials already under way (on this or another device) mean the instructions were read. */
+function trialsStarted(server: SessionState): boolean {
+  return server.last_outcome !== null || server.iteration > 1;
+}
+
+function questionnaireScreen(server: SessionState, local: LocalProgress): Screen {
+  const steps = questionnaireSteps(server.study);
+  if (local.questionnaireStep && steps.includes(local.questionnaireStep)) return local.questionnaireStep;
+  return steps[0] ?? 'finish';
+}
+
+export function screenFor(server: SessionState | null, local: LocalProgress, page: PageRuntime): Screen {
+  if (!server) return 'loading';
+  if (server.phase === 'done') return 'debrief';
+  if (!server.consented) return 'consent';
+  if (server.phase === 'questionnaire') {
+    return page.feedbackPlaying ? 'trial' : questionnaireScreen(server, local);
+  }
+  if (!local.instructionsDone && !trialsStarted(server)) return 'instructions';
+  if (!page.audioUnlocked) return 'start';
+  return 'trial';
+}
+
+/** Restore saved progress, tolerating missing or old fields. */
+export function parseProgress(raw: string | null): LocalProgress {
+  if (!raw) return { ...EMPTY_PROGRESS };
+  try {
+    const data = JSON.parse(raw) as Partial<LocalProgress>;
+    return {
+      instructionsDone: data.instructionsDone === true,
+      questionnaireStep: isStep(data.questionnaireStep) ? data.questionnaireStep : null,
+      sam: typeof data.sam === 'object' && data.sam ? data.sam : {},
+      likert: typeof data.likert === 'object' && data.likert ? data.likert : {},
+      comments: typeof data.comments === 'string' ? data.comments : '',
+    };
+  } catch {
+    return { ...EMPTY_PROGRESS };
+  }
+}
+
+function isStep(value: unknown): value is QuestionnaireStep {
+  return value === 'sam' || value === 'likert' || value === 'comments';
+}

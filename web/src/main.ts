@@ -1,0 +1,63 @@
+/** Entry point: wire the real platform (fetch, localStorage, WebGL, Web Audio) into the app. */
+import './style.css';
+import { ApiClient, type FetchLike } from './api';
+import { App, type TestHook } from './app';
+import { AudioPlayer } from './audio';
+import { Stage } from './scene';
+
+declare global {
+  interface Window {
+    __babblelab: TestHook;
+  }
+}
+
+const params = new URLSearchParams(window.location.search);
+const hook: TestHook = {
+  state: { screen: 'loading', phase: null, iteration: null, word: null, busy: false, lastOutcome: null },
+  firstFrameAt: null,
+  lastFeedbackFrameAt: null,
+  lastGiveReplyAt: null,
+};
+window.__babblelab = hook;
+
+const motionQuery = window.matchMedia('(prefers-reduced-motion: reduce)');
+const platformFetch: FetchLike = (input, init) => window.fetch(input, init);
+const api = new ApiClient({ fetch: platformFetch, token: params.get('token') });
+
+/** Sounds may be served behind the participant's token, like the rest of the API. */
+const audioFetch: typeof fetch = (input, init) => {
+  const headers = new Headers(init?.headers);
+  const url = new URL(String(input), window.location.href);
+  if (api.sessionToken && url.origin === window.location.origin) headers.set('Authorization', `Bearer ${api.sessionToken}`);
+  return window.fetch(input, { ...init, headers });
+};
+
+function storage(): Storage | null {
+  try {
+    return window.localStorage;
+  } catch {
+    return null;
+  }
+}
+
+let stage: Stage | null = null;
+motionQuery.addEventListener('change', () => stage?.setReducedMotion(motionQuery.matches));
+
+const app = new App({
+  root: document.getElementById('screen')!,
+  announcer: document.getElementById('outcome')!,
+  api,
+  audio: new AudioPlayer(audioFetch),
+  storage: storage(),
+  studySlug: params.get('study'),
+  hook,
+  reducedMotion: () => motionQuery.matches,
+  createStage: (canvas, objectIds) => {
+    stage = new Stage(canvas, objectIds, motionQuery.matches, {
+      onFirstFrame: (at) => (hook.firstFrameAt = at),
+      onFeedbackFrame: (at) => (hook.lastFeedbackFrameAt = at),
+    });
+    return stage;
+  },
+});
+void app.boot();

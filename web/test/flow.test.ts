@@ -1,0 +1,83 @@
+import { describe, expect, it } from 'vitest';
+import { EMPTY_PROGRESS, nextQuestionnaireStep, parseProgress, screenFor, type LocalProgress, type PageRuntime } from '../src/flow';
+import type { SessionState, Study } from '../src/types';
+
+const study: Study = {
+  slug: 'pilot',
+  title: 'Pilot',
+  consent_text: 'c',
+  instructions_text: 'i',
+  debrief_text: 'd',
+  caption: true,
+  objects: [{ id: 'cookie', label: 'Cookie', key: '1' }],
+  questionnaires: { sam: true, likert: true, comments: true },
+  likert_items: [],
+};
+
+function server(overrides: Partial<SessionState> = {}): SessionState {
+  return { session_id: 's', study, consented: true, phase: 'trial', iteration: 1, prompt: { iteration: 1, word: 'nana', audio_url: '/a' }, last_outcome: null, completion_code: null, ...overrides };
+}
+
+const fresh: PageRuntime = { audioUnlocked: false, feedbackPlaying: false };
+const unlocked: PageRuntime = { audioUnlocked: true, feedbackPlaying: false };
+const read: LocalProgress = { ...EMPTY_PROGRESS, instructionsDone: true };
+
+describe('screenFor', () => {
+  it('waits for the server', () => {
+    expect(screenFor(null, EMPTY_PROGRESS, fresh)).toBe('loading');
+  });
+
+  it('walks consent, instructions, tap to start, trial', () => {
+    expect(screenFor(server({ consented: false }), EMPTY_PROGRESS, fresh)).toBe('consent');
+    expect(screenFor(server(), EMPTY_PROGRESS, fresh)).toBe('instructions');
+    expect(screenFor(server(), read, fresh)).toBe('start');
+    expect(screenFor(server(), read, unlocked)).toBe('trial');
+  });
+
+  it('asks for a tap again after a reload mid-trial, but never repeats the instructions', () => {
+    const midway = server({ iteration: 6, last_outcome: { iteration: 5, reward: 1, expression: 'head_nod', sound_url: '/s' } });
+    expect(screenFor(midway, EMPTY_PROGRESS, fresh)).toBe('start');
+    expect(screenFor(midway, EMPTY_PROGRESS, unlocked)).toBe('trial');
+  });
+
+  it('keeps showing the last feedback before the questionnaire', () => {
+    const ended = server({ phase: 'questionnaire', prompt: null });
+    expect(screenFor(ended, read, { audioUnlocked: true, feedbackPlaying: true })).toBe('trial');
+    expect(screenFor(ended, read, unlocked)).toBe('sam');
+  });
+
+  it('resumes the questionnaire at the saved step, skipping disabled ones', () => {
+    const q = server({ phase: 'questionnaire', prompt: null });
+    expect(screenFor(q, { ...read, questionnaireStep: 'likert' }, fresh)).toBe('likert');
+    const noSam = server({ phase: 'questionnaire', prompt: null, study: { ...study, questionnaires: { sam: false, likert: true, comments: true } } });
+    expect(screenFor(noSam, read, fresh)).toBe('likert');
+    expect(screenFor(noSam, { ...read, questionnaireStep: 'sam' }, fresh)).toBe('likert');
+    const none = server({ phase: 'questionnaire', prompt: null, study: { ...study, questionnaires: { sam: false, likert: false, comments: false } } });
+    expect(screenFor(none, read, fresh)).toBe('finish');
+  });
+
+  it('shows the debrief once done, whatever this browser remembers', () => {
+    expect(screenFor(server({ phase: 'done', completion_code: 'ABC' }), EMPTY_PROGRESS, fresh)).toBe('debrief');
+    expect(screenFor(server({ phase: 'done', consented: false }), read, unlocked)).toBe('debrief');
+  });
+});
+
+describe('questionnaire steps', () => {
+  it('go SAM, Likert, comments, then finish', () => {
+    expect(nextQuestionnaireStep(study, null)).toBe('sam');
+    expect(nextQuestionnaireStep(study, 'sam')).toBe('likert');
+    expect(nextQuestionnaireStep(study, 'likert')).toBe('comments');
+    expect(nextQuestionnaireStep(study, 'comments')).toBe('finish');
+    expect(nextQuestionnaireStep({ ...study, questionnaires: { sam: true, likert: true, comments: false } }, 'likert')).toBe('finish');
+  });
+});
+
+describe('parseProgress', () => {
+  it('restores saved drafts and tolerates junk', () => {
+    const saved = JSON.stringify({ instructionsDone: true, questionnaireStep: 'likert', sam: { valence: 4 }, likert: { appearance: 2 }, comments: 'hi' });
+    expect(parseProgress(saved)).toEqual({ instructionsDone: true, questionnaireStep: 'likert', sam: { valence: 4 }, likert: { appearance: 2 }, comments: 'hi' });
+    expect(parseProgress('{not json')).toEqual(EMPTY_PROGRESS);
+    expect(parseProgress(JSON.stringify({ questionnaireStep: 'nope' })).questionnaireStep).toBeNull();
+    expect(parseProgress(null)).toEqual(EMPTY_PROGRESS);
+  });
+});

@@ -1,0 +1,32 @@
+import { fileURLToPath } from 'node:url';
+import { defineConfig, type Plugin } from 'vitest/config';
+
+const fromHere = (path: string) => fileURLToPath(new URL(path, import.meta.url));
+
+/** The build output lives inside the Python package; keep it out of git from within. */
+function selfIgnoringOutput(): Plugin {
+  return {
+    name: 'babblelab-self-ignoring-output',
+    apply: 'build',
+    generateBundle() {
+      this.emitFile({ type: 'asset', fileName: '.gitignore', source: '# build output of web/ (npm run build)\n*\n' });
+    },
+  };
+}
+
+export default defineConfig({
+  base: '/app/',
+  resolve: {
+    // The gesture files are shared with the Python side: one source of truth.
+    alias: { '@gestures': fromHere('../src/babblelab/bodies/gestures') },
+  },
+  server: { fs: { allow: [fromHere('..')] } },
+  build: {
+    outDir: fromHere('../src/babblelab/server/static/app'),
+    emptyOutDir: true,
+    target: 'es2022',
+    chunkSizeWarningLimit: 900,
+  },
+  plugins: [selfIgnoringOutput()],
+  test: { include: ['test/**/*.test.ts'], environment: 'node' },
+});
