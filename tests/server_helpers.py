@@ -1,0 +1,180 @@
+"""Shared fixtures and helpers of the server and store tests (imported by test_server_*/test_store_*).
+
+Every test gets a fresh database: a SQLite file in tmp_path always, and a scratch
+PostgreSQL database when BABBLELAB_TEST_POSTGRES_URL is set (scripts/ci-postgres.sh).
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import pytest
+from sqlalchemy import create_engine, text
+from sqlalchemy.engine import make_url
+
+from babblelab.store import open_store, repo
+from babblelab.store.db import session_factory
+from babblelab.study import parse_study
+
+POSTGRES_URL = os.environ.get("BABBLELAB_TEST_POSTGRES_URL")
+REPO_ROOT = Path(__file__).resolve().parents[1]
+BABBLELAB = str(Path(sys.executable).with_name("babblelab"))  # the installed entry point
+
+# Converges (MAR >= 0.9 after >= 5 trials) when every give is right; else stops at 8.
+STUDY_TOML = """
+slug = "{slug}"
+title = "Server test study"
+seed = 11
+
+[end]
+rule = "converged"
+criterion = 0.9
+window = 5
+min_iterations = 5
+max_iterations = 8
+"""
+
+BACKENDS = ["sqlite", pytest.param("postgres", marks=[
+    pytest.mark.postgres,
+    pytest.mark.skipif(not POSTGRES_URL, reason="BABBLELAB_TEST_POSTGRES_URL not set (see scripts/ci-postgres.sh)"),
+])]
+
+
+@pytest.fixture(params=BACKENDS)
+def db_url(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[str]:
+    """A URL of an empty database of the parametrised backend, dropped after the test."""
+    if request.param == "sqlite":
+        yield f"sqlite:///{tmp_path / 'babblelab.sqlite'}"
+        return
+    yield from fresh_postgres()
+
+
+def fresh_postgres() -> Iterator[str]:
+    base = make_url(POSTGRES_URL)
+    name = f"bl_test_{secrets.token_hex(6)}"
+    admin = create_engine(base, isolation_level="AUTOCOMMIT")
+    with admin.connect() as connection:
+        connection.execute(text(f'CREATE DATABASE "{name}"'))
+    try:
+        yield base.set(database=name).render_as_string(hide_password=False)
+    finally:
+        with admin.connect() as connection:
+            connection.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+        admin.dispose()
+
+
+def study_toml(slug: str = "srv", **end: object) -> str:
+    toml = STUDY_TOML.format(slug=slug)
+    for key, value in end.items():  # override [end] keys, e.g. rule="max_iterations"
+        rendered = f'"{value}"' if isinstance(value, str) else str(value)
+        toml = "\n".join(line for line in toml.splitlines() if not line.startswith(f"{key} ="))
+        toml = toml.replace("[end]", f"[end]\n{key} = {rendered}")
+    return toml
+
+
+def create_study(url: str, toml: str | None = None) -> str:
+    toml = toml or study_toml()
+    engine = open_store(url)
+    try:
+        with session_factory(engine)() as db, db.begin():
+            return repo.create_study(db, parse_study(toml), toml)[0].slug
+    finally:
+        engine.dispose()
+
+
+def create_admin(url: str, username: str = "alice", password: str = "correct horse battery") -> tuple[str, str]:
+    engine = open_store(url)
+    try:
+        with session_factory(engine)() as db, db.begin():
+            repo.create_admin(db, username, password)
+    finally:
+        engine.dispose()
+    return username, password
+
+
+def stored_events(url: str, session_id: str) -> list[tuple[int, str, dict]]:
+    engine = open_store(url)
+    try:
+        with session_factory(engine)() as db, db.begin():
+            return [(e.seq, e.type, e.data) for e in repo.events_of(db, session_id)]
+    finally:
+        engine.dispose()
+
+
+def right_object(events: list[tuple[int, str, dict]], toml: str | None = None) -> str:
+    """The object that satisfies the robot's pending need (the test peeks at the log)."""
+    study = parse_study(toml or study_toml())
+    need = [data for _, kind, data in events if kind == "need_expressed"][-1]["need"]
+    return next(o.id for o in study.objects if o.satisfies == need)
+
+
+def wrong_object(events: list[tuple[int, str, dict]], toml: str | None = None) -> str:
+    study = parse_study(toml or study_toml())
+    need = [data for _, kind, data in events if kind == "need_expressed"][-1]["need"]
+    return next(o.id for o in study.objects if o.satisfies != need)
+
+
+def bearer(token: str) -> dict[str, str]:
+    return {"Authorization": f"Bearer {token}"}
+
+
+# A real server process ------------------------------------------------------------------------
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+class ServerProcess:
+    """``babblelab serve`` as a child process on a free loopback port."""
+
+    def __init__(self, url: str, workdir: Path, port: int | None = None):
+        self.url = url
+        self.workdir = workdir
+        self.port = port or free_port()
+        self.base = f"http://127.0.0.1:{self.port}"
+        self.process: subprocess.Popen[bytes] | None = None
+        self.log = workdir / f"serve-{self.port}.log"
+
+    def start(self, timeout: float = 30.0) -> "ServerProcess":
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        env.pop("BABBLELAB_DATABASE_URL", None)
+        with self.log.open("ab") as log:
+            self.process = subprocess.Popen(
+                [BABBLELAB, "serve", "--db", self.url, "--port", str(self.port),
+                 "--audio-dir", str(self.workdir / "audio"), "--no-access-log", "--log-level", "warning"],
+                cwd=self.workdir, env=env, stdout=log, stderr=subprocess.STDOUT)
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.process.poll() is not None:
+                raise RuntimeError(f"server exited: {self.log.read_text()[-2000:]}")
+            try:
+                if httpx.get(f"{self.base}/healthz", timeout=1.0).status_code == 200:
+                    return self
+            except httpx.HTTPError:
+                time.sleep(0.1)
+        raise RuntimeError(f"server did not start: {self.log.read_text()[-2000:]}")
+
+    def kill(self) -> None:
+        """SIGKILL: no shutdown handler runs, exactly like a crash."""
+        if self.process and self.process.poll() is None:
+            self.process.kill()
+            self.process.wait(timeout=10)
+
+    def stop(self) -> None:
+        if self.process and self.process.poll() is None:
+            self.process.terminate()
+            try:
+                self.process.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait(timeout=10)
