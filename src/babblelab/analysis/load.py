@@ -51,6 +51,11 @@ _NUMBERS = {
                      "mar_auc"),
     "questionnaires.csv": (*(f"sam_{d}" for d in SAM_DIMENSIONS), *LIKERT_ITEMS),
 }
+_REQUIRED_VALUES = {  # columns where an empty cell is a broken export, not a missing answer
+    "trials.csv": ("session", "condition", "iteration", "reward"),
+    "sessions.csv": ("study", "session", "condition", "iterations"),
+    "questionnaires.csv": ("session",),
+}
 _FLAGS = ("pilot", "simulated", "converged", "censored", "word_known")
 _TRUE, _FALSE = {"true", "1", "yes"}, {"false", "0", "no"}
 
@@ -151,6 +156,10 @@ def _read_table(folder: Path, name: str, contract: tuple[str, ...]) -> pd.DataFr
     missing = [column for column in _NEEDED[name] if column not in table.columns]
     if missing:
         raise UserError(f"{path} lacks the column(s) {', '.join(missing)} (see docs/contracts.md)")
+    for column in _REQUIRED_VALUES[name]:
+        empty = table[column].str.strip() == ""
+        if empty.any():
+            raise UserError(f"{name}, column {column}, row {int(empty.idxmax()) + 2}: empty, but every row needs a value")
     for column in contract:  # optional contract columns: present, empty
         if column not in table.columns:
             table[column] = ""
