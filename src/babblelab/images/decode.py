@@ -1,2 +1,71 @@
-class ImageError(ValueError): pass
-def decode_image(*a, **k): raise NotImplementedError
+"""Turning untrusted image bytes (an upload, a file) into an RGB array, or a clear error.
+
+The header is read first, and the declared size is checked before any pixel is decoded, so
+a tiny file that claims to be 20000×20000 pixels is refused without allocating its image.
+"""
+
+from __future__ import annotations
+
+import io
+import warnings
+
+import numpy as np
+from PIL import Image, UnidentifiedImageError
+
+from babblelab.errors import UserError
+
+MAX_BYTES = 10 * 1024 * 1024
+MAX_PIXELS = 4096 * 4096
+FORMATS = ("PNG", "JPEG", "WEBP")  # what cameras and browsers send; no exotic decoders
+
+
+class ImageError(UserError, ValueError):
+    """An image that cannot be used: empty, not an image, corrupt, or too large."""
+
+
+def decode_image(data: bytes, max_bytes: int = MAX_BYTES, max_pixels: int = MAX_PIXELS) -> np.ndarray:
+    """Decode PNG/JPEG/WebP bytes to an H×W×3 RGB uint8 array; raise ImageError naming the problem."""
+    if not data:
+        raise ImageError("the image is empty (0 bytes)")
+    if len(data) > max_bytes:
+        raise ImageError(f"the image is {len(data)} bytes; the limit is {max_bytes} bytes")
+    image = _open_header(data)
+    width, height = image.size
+    if width <= 0 or height <= 0:
+        raise ImageError(f"the image declares an impossible size {width}×{height}")
+    if width * height > max_pixels:
+        raise ImageError(f"the image is {width}×{height} pixels ({width * height}); "
+                         f"the limit is {max_pixels} pixels")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            rgb = image.convert("RGB")  # decodes the pixels; palette, alpha, grey and 16-bit become RGB
+    except (OSError, SyntaxError, ValueError, Image.DecompressionBombWarning, Image.DecompressionBombError) as error:
+        raise ImageError(f"the {image.format} image is corrupt or truncated ({error})") from None
+    return np.asarray(rgb, dtype=np.uint8).copy()
+
+
+def _sniff_format(data: bytes) -> str | None:
+    """The format the file's signature claims, so a broken PNG is called corrupt, not 'not an image'."""
+    if data.startswith(b"\x89PNG\r\n\x1a\n"):
+        return "PNG"
+    if data.startswith(b"\xff\xd8\xff"):
+        return "JPEG"
+    if data[:4] == b"RIFF" and data[8:12] == b"WEBP":
+        return "WEBP"
+    return None
+
+
+def _open_header(data: bytes) -> Image.Image:
+    """Parse only the header (Pillow decodes lazily); refuse anything that is not PNG/JPEG/WebP."""
+    claimed = _sniff_format(data)
+    try:
+        return Image.open(io.BytesIO(data), formats=FORMATS)
+    except Image.DecompressionBombError as error:
+        raise ImageError(f"the image is too large: its header declares more pixels than the limit "
+                         f"of {max(Image.MAX_IMAGE_PIXELS or 0, 0) * 2} ({error})") from None
+    except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as error:
+        if claimed is None:
+            raise ImageError(f"the data is not an image (accepted formats: {', '.join(FORMATS)})") from None
+        detail = "unreadable header" if isinstance(error, UnidentifiedImageError) else str(error)
+        raise ImageError(f"the {claimed} image is corrupt or truncated ({detail})") from None

@@ -83,6 +83,7 @@ def _draw_cookie(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         centre = _pt(128 + r * math.cos(a), 128 + r * math.sin(a))
         size = int(rng.integers(1, 3))
         _fill(sprite, mask, lambda m, c: cv2.circle(m, centre, size, c, -1, cv2.LINE_AA), speck)
+    _add_cracks(rng, sprite, mask, radius, dough)
     chip = _jitter(rng, (0.25, 0.14, 0.08), 0.03)
     for _ in range(int(rng.integers(7, 14))):  # chocolate chips: dark irregular blobs
         r, a = radius * 0.72 * math.sqrt(rng.random()), rng.uniform(0, 2 * np.pi)
@@ -95,6 +96,26 @@ def _draw_cookie(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         bite = int(radius * rng.uniform(0.25, 0.4))
         cv2.circle(mask, centre, bite, 0, -1, cv2.LINE_AA)
     return sprite, mask
+
+
+def _add_cracks(rng: np.random.Generator, sprite: np.ndarray, mask: np.ndarray, radius: float,
+                dough: Colour) -> None:
+    """The crackled crust of a baked cookie: short dark zig-zag cracks and bright sugar grains."""
+    for _ in range(int(rng.integers(10, 18))):
+        r, a = radius * 0.8 * math.sqrt(rng.random()), rng.uniform(0, 2 * np.pi)
+        x, y = 128 + r * math.cos(a), 128 + r * math.sin(a)
+        heading = rng.uniform(0, 2 * np.pi)
+        points = []
+        for _ in range(int(rng.integers(3, 6))):
+            points.append(_pt(x, y))
+            heading += rng.uniform(-1.0, 1.0)
+            x, y = x + 7 * math.cos(heading), y + 7 * math.sin(heading)
+        crack = np.array(points, np.int32)
+        _fill(sprite, mask, lambda m, c: cv2.polylines(m, [crack], False, c, 2, cv2.LINE_AA), _shade(dough, 0.6))
+    for _ in range(int(rng.integers(25, 45))):
+        r, a = radius * 0.85 * math.sqrt(rng.random()), rng.uniform(0, 2 * np.pi)
+        grain = _pt(128 + r * math.cos(a), 128 + r * math.sin(a))
+        _fill(sprite, mask, lambda m, c: cv2.circle(m, grain, 1, c, -1, cv2.LINE_AA), _shade(dough, 1.35))
 
 
 def _draw_drink(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -197,15 +218,18 @@ def _draw_teddy(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
 
 def _add_fur(rng: np.random.Generator, sprite: np.ndarray, mask: np.ndarray) -> None:
     """Short strokes and fine noise, so plush looks plush rather than flat."""
-    texture = rng.normal(1.0, 0.08, (SIZE, SIZE)).astype(np.float32)
+    texture = rng.normal(1.0, 0.12, (SIZE, SIZE)).astype(np.float32)
     texture = cv2.GaussianBlur(texture, (0, 0), 0.8)
     sprite[:] = np.clip(sprite * texture[..., None], 0, 255).astype(np.uint8)
     ys, xs = np.nonzero(mask > 230)
-    for i in rng.choice(len(ys), size=min(len(ys), 120), replace=False):
-        a = rng.uniform(0, 2 * np.pi)
+    # Plush fur lies roughly downward, in tufts of darker and lighter hairs.
+    for i in rng.choice(len(ys), size=min(len(ys), 400), replace=False):
+        a = math.pi / 2 + rng.uniform(-0.6, 0.6)
         p = (int(xs[i]), int(ys[i]))
-        q = _pt(xs[i] + 4 * math.cos(a), ys[i] + 4 * math.sin(a))
-        cv2.line(sprite, p, q, tuple(int(v * 0.8) for v in sprite[ys[i], xs[i]]), 1, cv2.LINE_AA)
+        q = _pt(xs[i] + 6 * math.cos(a), ys[i] + 6 * math.sin(a))
+        tone = 0.65 if rng.random() < 0.5 else 1.25
+        colour = tuple(int(min(255, v * tone)) for v in sprite[ys[i], xs[i]])
+        cv2.line(sprite, p, q, colour, 1, cv2.LINE_AA)
 
 
 def _draw_generic(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -236,7 +260,7 @@ _DRAWERS = {"cookie": _draw_cookie, "drink": _draw_drink, "teddy": _draw_teddy}
 
 
 def _background(rng: np.random.Generator) -> np.ndarray:
-    """A wall above a table edge, with wood grain or a cloth weave and soft uneven light."""
+    """A wall above a table edge, with wood grain or a cloth weave and soft uneven light, defocused."""
     ys = np.linspace(0, 1, SIZE, dtype=np.float32)[:, None, None]
     wall_a, wall_b = rng.uniform(0.35, 0.95, 3), rng.uniform(0.35, 0.95, 3)
     image = np.broadcast_to(wall_a + (wall_b - wall_a) * ys, (SIZE, SIZE, 3)).astype(np.float32).copy()
@@ -253,7 +277,8 @@ def _background(rng: np.random.Generator) -> np.ndarray:
     image[horizon:horizon + 2] *= 0.7  # the table's front edge catches a shadow
     blotches = cv2.resize(rng.uniform(0.85, 1.15, (6, 6)).astype(np.float32), (SIZE, SIZE),
                           interpolation=cv2.INTER_CUBIC)
-    return image * blotches[..., None]
+    # The camera focuses on the object held up to it; wall and table lie behind, out of focus.
+    return cv2.GaussianBlur(image * blotches[..., None], (0, 0), rng.uniform(1.5, 3.5))
 
 
 def _pose_matrix(rng: np.random.Generator, object_id: str) -> np.ndarray:

@@ -19,11 +19,11 @@ DESCRIPTOR_SIZE = 128
 class SiftParams:
     """How the robot's eye turns a frame into descriptors (every value is an assumption)."""
 
-    max_keypoints: int = 100
+    max_keypoints: int = 150
     """Keep the strongest keypoints only: bounds the per-image cost and the SOM's workload."""
-    work_size: int = 256
+    work_size: int = 192
     """SIFT runs on the frame shrunk so its longest side is at most this many pixels."""
-    contrast_threshold: float = 0.04
+    contrast_threshold: float = 0.02
     edge_threshold: float = 10.0
     octave_layers: int = 3
     root_sift: bool = True

@@ -21,7 +21,7 @@ import numpy as np
 from babblelab.images.render import OBJECT_IDS, generic_view, rendered_view
 from babblelab.mind.perception.features import SiftParams, sift_descriptors
 from babblelab.mind.perception.perceptron import initial_weights, internal_state_prediction, widrow_hoff
-from babblelab.mind.perception.som import SomParams, adapt_online, train_som, visual_features
+from babblelab.mind.perception.som import SomParams, adapt_online, train_som, unit_histogram, visual_features
 
 # Stream tags keep the random numbers of different purposes independent of each other.
 _DEVELOPMENT, _WEIGHTS, _TABLE = 0xDE7E10, 0x3E16475, 0x7AB1E
@@ -33,9 +33,9 @@ class PerceptionParams:
 
     sift: SiftParams = field(default_factory=SiftParams)
     som: SomParams = field(default_factory=SomParams)
-    learning_rate: float = 0.5
-    """Widrow–Hoff ε. VF has length √2 (unit histogram plus bias 1), so ε·|VF|² = 1: one step
-    removes the whole prediction error on the view just seen, the fastest stable LMS step."""
+    learning_rate: float = 0.1
+    """Widrow–Hoff ε. |VF|² ≈ 1.09, so one step removes about a tenth of the error on the view
+    just seen: slow enough that the latest view does not overwrite what earlier ones taught."""
     weight_init_scale: float = 0.01
 
 
@@ -62,14 +62,29 @@ def _development_views(seed: int, count: int) -> list[np.ndarray]:
     return views
 
 
+@dataclass(frozen=True)
+class VisualDevelopment:
+    """What every robot of one seed starts with: a trained codebook and its habitual histogram."""
+
+    codebook: np.ndarray
+    baseline: np.ndarray
+
+
 @functools.lru_cache(maxsize=4)
-def pretrained_codebook(seed: int, params: PerceptionParams = PerceptionParams()) -> np.ndarray:
-    """The codebook after visual development; identical for every session of ``seed`` and ``params``."""
+def visual_development(seed: int, params: PerceptionParams = PerceptionParams()) -> VisualDevelopment:
+    """Codebook pre-training; identical for every session of ``seed`` and ``params``, computed once."""
     views = _development_views(seed, params.som.pretrain_views)
-    descriptors = np.vstack([sift_descriptors(view, params.sift) for view in views])
-    codebook = train_som(descriptors, params.som, np.random.default_rng(derive_seed(seed, _DEVELOPMENT)))
-    codebook.setflags(write=False)  # shared by every caller: copy before adapting
-    return codebook
+    per_view = [sift_descriptors(view, params.sift) for view in views]
+    codebook = train_som(np.vstack(per_view), params.som, np.random.default_rng(derive_seed(seed, _DEVELOPMENT)))
+    baseline = np.mean([unit_histogram(codebook, d, params.som.power) for d in per_view if len(d)], axis=0)
+    for array in (codebook, baseline):
+        array.setflags(write=False)  # shared by every caller: copy before adapting
+    return VisualDevelopment(codebook, baseline)
+
+
+def pretrained_codebook(seed: int, params: PerceptionParams = PerceptionParams()) -> np.ndarray:
+    """The codebook after visual development (read-only; shared)."""
+    return visual_development(seed, params).codebook
 
 
 class SiftPerceiver:
@@ -86,7 +101,9 @@ class SiftPerceiver:
         self.session_ids = np.asarray(session_ids, dtype=np.int64).reshape(-1)
         rows = len(self.session_ids)
         units = params.som.units
-        self._codebooks = np.repeat(pretrained_codebook(self.seed, params)[None], rows, axis=0)
+        development = visual_development(self.seed, params)
+        self._baseline = development.baseline
+        self._codebooks = np.repeat(development.codebook[None], rows, axis=0)
         self._weights = np.stack([
             initial_weights(np.random.default_rng(derive_seed(self.seed, _WEIGHTS, sid)), units + 1,
                             len(self.needs), params.weight_init_scale)
@@ -170,7 +187,11 @@ class SiftPerceiver:
         descriptors = sift_descriptors(view, self.params.sift)
         if len(descriptors) == 0:
             return None
-        return descriptors, visual_features(self._codebooks[row], descriptors, self.params.som.power)
+        return descriptors, self._features(row, descriptors)
+
+    def _features(self, row: int, descriptors: np.ndarray) -> np.ndarray:
+        som = self.params.som
+        return visual_features(self._codebooks[row], descriptors, som.power, self._baseline, som.bias)
 
     def _see_and_learn(self, row: int, view: np.ndarray | None, ris: np.ndarray) -> int:
         seen = self._look(row, view)
@@ -196,5 +217,5 @@ class SiftPerceiver:
                                         bool).reshape(len(self.session_ids), len(self.object_ids))
         for row in np.flatnonzero(self._table_stale):
             for k, descriptors in enumerate(self._table_descriptors[row]):
-                self._table_vf[row, k] = visual_features(self._codebooks[row], descriptors, self.params.som.power)
+                self._table_vf[row, k] = self._features(row, descriptors)
         self._table_stale[:] = False

@@ -41,8 +41,10 @@ class SomParams:
     online_sigma: float = 1.0
     online_half_life: float = 10.0
     power: float = 0.5
-    """VF = (histogram / count) ** power, then scaled to unit length: the square root stops
-    a few very common units (background texture) from dominating the feature vector."""
+    """Histogram entries are (count / descriptors) ** power: the square root stops a few very
+    common units (background texture) from dominating the feature vector."""
+    bias: float = 0.3
+    """The constant last entry of VF; its weight learns how often each need is met at all."""
 
     @property
     def units(self) -> int:
@@ -126,17 +128,30 @@ def adapt_online(codebook: np.ndarray, descriptors: np.ndarray, observations: in
                     params.rows, params.cols)
 
 
-def visual_features(codebook: np.ndarray, descriptors: np.ndarray, power: float) -> np.ndarray:
-    """VF: the normalised best-matching-unit histogram, then a bias term of 1 (length units + 1).
+def unit_histogram(codebook: np.ndarray, descriptors: np.ndarray, power: float) -> np.ndarray:
+    """(count of descriptors per best-matching unit / descriptors) ** power."""
+    counts = np.bincount(best_matching_units(codebook, descriptors), minlength=len(codebook))
+    return (counts / max(1, counts.sum())) ** power
 
+
+def visual_features(codebook: np.ndarray, descriptors: np.ndarray, power: float,
+                    baseline: np.ndarray, bias: float) -> np.ndarray:
+    """VF: the normalised best-matching-unit histogram, then a constant bias term (length units + 1).
+
+    "Normalised" means: power-scaled (see ``SomParams.power``), taken relative to ``baseline``
+    (the mean histogram of the robot's visual development, i.e. what it habitually sees), and
+    scaled to unit length. Without the baseline every histogram shares one large common
+    component (the background, the usual edges), and Widrow–Hoff on such collinear inputs
+    learns the last label seen instead of the object (see docs/perception.md).
     With no descriptors the histogram part is all zeros; callers treat that view as uninformative.
     """
     units = len(codebook)
     vf = np.zeros(units + 1)
-    vf[units] = 1.0
+    vf[units] = bias
     if len(descriptors) == 0:
         return vf
-    counts = np.bincount(best_matching_units(codebook, descriptors), minlength=units)
-    histogram = (counts / counts.sum()) ** power
-    vf[:units] = histogram / np.linalg.norm(histogram)
+    relative = unit_histogram(codebook, descriptors, power) - baseline
+    length = np.linalg.norm(relative)
+    if length > 0:
+        vf[:units] = relative / length
     return vf
