@@ -110,9 +110,9 @@ class ATPCaregiver(BatchCaregiver):
 
     name = "atp"
 
-    def __init__(self, alpha: float = 0.5, alpha_expectancy: float = 0.5, alpha_outcome: float = 0.5,
-                 kappa: float = 1.0, beta: float = 3.0, forgetting: float = 0.15,
-                 prospective_forgetting: float = 0.15):
+    def __init__(self, alpha: float = 0.7, alpha_expectancy: float = 0.7, alpha_outcome: float = 0.7,
+                 kappa: float = 2.0, beta: float = 5.0, forgetting: float = 0.1,
+                 prospective_forgetting: float = 0.05):
         self.alpha, self.alpha_e, self.alpha_x = float(alpha), float(alpha_expectancy), float(alpha_outcome)
         self.kappa, self.beta = float(kappa), float(beta)
         self.keep_r, self.keep_p = 1.0 - float(forgetting), 1.0 - float(prospective_forgetting)
@@ -120,35 +120,49 @@ class ATPCaregiver(BatchCaregiver):
     def reset(self, study, seed, sessions, vocabularies):
         super().reset(study, seed, sessions, vocabularies)
         n, k = len(self.sessions), len(POSITIVE)
+        # Traces are stored divided by a per-session decay factor, so forgetting, which
+        # touches every trace every trial, costs one multiply per session instead.
         self.retrospective = np.zeros((n, self.n_words, self.n_objects))
         self.expectancy = np.zeros((n, self.n_words, k))
         self.outcome_object = np.zeros((n, k, self.n_objects))
+        self.scale_r = np.ones(n)
+        self.scale_p = np.ones(n)
 
     def values(self, rows, word) -> np.ndarray:
         prospective = np.einsum("re,reo->ro", self.expectancy[rows, word], self.outcome_object[rows])
-        return self.retrospective[rows, word] + self.kappa * prospective
+        return (self.retrospective[rows, word] * self.scale_r[rows, None]
+                + self.kappa * prospective * (self.scale_p[rows] ** 2)[:, None])
 
     def choose(self, rows, iteration, word, need):
         return _softmax_choice(self.values(rows, word), self.beta, self._uniform(rows, iteration))
 
     def observe(self, rows, iteration, word, objects, reward, expression):
-        self.retrospective[rows] *= self.keep_r
-        self.expectancy[rows] *= self.keep_p
-        self.outcome_object[rows] *= self.keep_p
-        r = self.retrospective[rows, word, objects]
-        self.retrospective[rows, word, objects] = r + self.alpha * (reward - r)
+        self._forget(rows)
+        scale = self.scale_r[rows]
+        r = self.retrospective[rows, word, objects] * scale
+        self.retrospective[rows, word, objects] = (r + self.alpha * (reward - r)) / scale
         won = reward > 0
         if won.any():
             self._learn_outcome(rows[won], word[won], objects[won], expression[won] - 1)
 
+    def _forget(self, rows):
+        self.scale_r[rows] *= self.keep_r
+        self.scale_p[rows] *= self.keep_p
+        for scale, tables in ((self.scale_r, (self.retrospective,)), (self.scale_p, (self.expectancy, self.outcome_object))):
+            tiny = rows[scale[rows] < 1e-100]
+            if len(tiny):  # fold the factor back in before it underflows
+                for table in tables:
+                    table[tiny] *= scale[tiny, None, None]
+                scale[tiny] = 1.0
+
     def _learn_outcome(self, rows, word, objects, outcome):
-        k = len(POSITIVE)
-        seen = np.eye(k)[outcome]
-        e = self.expectancy[rows, word]
-        self.expectancy[rows, word] = e + self.alpha_e * (seen - e)
+        scale = self.scale_p[rows, None]
+        seen = np.eye(len(POSITIVE))[outcome]
+        e = self.expectancy[rows, word] * scale
+        self.expectancy[rows, word] = (e + self.alpha_e * (seen - e)) / scale
         target = np.eye(self.n_objects)[objects]
-        x = self.outcome_object[rows, outcome]
-        self.outcome_object[rows, outcome] = x + self.alpha_x * (target - x)
+        x = self.outcome_object[rows, outcome] * scale
+        self.outcome_object[rows, outcome] = (x + self.alpha_x * (target - x)) / scale
 
 
 BUILTIN = {

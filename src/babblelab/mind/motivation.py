@@ -46,9 +46,10 @@ def ticks_to_threshold(levels: np.ndarray, stimulus: np.ndarray, decay: np.ndarr
     target = IDEAL - threshold / (1.0 + stimulus)
     with np.errstate(invalid="ignore"):
         exact = (levels - target) / decay[None, :]
-    per_need = np.where(target < 0.0, np.inf, np.ceil(np.maximum(exact, 0.0)))
+    # The tolerance keeps 15.000000000000002 from becoming 16; the check below then
+    # adds the one tick back wherever rounding really left m a hair below θ.
+    per_need = np.where(target < 0.0, np.inf, np.ceil(np.maximum(exact - 1e-9, 0.0)))
     ticks = np.minimum(per_need.min(axis=1), max_ticks).astype(np.int64)
-    # Rounding can leave m a hair below θ at the computed tick; one more tick fixes it.
     short = motivation(decayed(levels, ticks, decay), stimulus).max(axis=1) < threshold
     ticks = np.where(short & (ticks < max_ticks), ticks + 1, ticks)
     return ticks

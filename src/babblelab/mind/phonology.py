@@ -35,16 +35,33 @@ def syllable_table() -> tuple[tuple[str, ...], np.ndarray]:
     return tuple(syllables), np.asarray(weights)
 
 
-def _candidate_words(seed: int, sessions: np.ndarray, lanes: np.ndarray) -> np.ndarray:
-    """Candidate words (sessions, lanes) as strings; lane k is the k-th draw of a session."""
+def _candidate_codes(seed: int, sessions: np.ndarray, lanes: np.ndarray) -> np.ndarray:
+    """Candidate words (sessions, lanes) as syllable-pair codes; lane k is a session's k-th draw."""
     syllables, weights = syllable_table()
     cumulative = np.cumsum(weights)
-    u = rng.uniform(seed, sessions[:, None, None], lanes[None, :, None], "vocabulary", np.arange(3)[None, None, :])
-    first = np.minimum(np.searchsorted(cumulative, u[..., 0] * cumulative[-1], side="right"), len(syllables) - 1)
-    second = np.minimum(np.searchsorted(cumulative, u[..., 2] * cumulative[-1], side="right"), len(syllables) - 1)
-    second = np.where(u[..., 1] < REDUPLICATED_SHARE, first, second)
-    table = np.asarray(syllables, dtype=object)
-    return table[first] + table[second]
+    # One 64-bit hash per candidate gives its three 21-bit uniforms (first syllable,
+    # reduplicate or not, second syllable): a third of the hashing of three draws.
+    bits = rng.hash64(seed, sessions[:, None], lanes[None, :], "vocabulary")
+    mask, scale = np.uint64((1 << 21) - 1), 1.0 / (1 << 21)
+    u = [((bits >> np.uint64(21 * k)) & mask).astype(np.float64) * scale for k in range(3)]
+    first = np.minimum(np.searchsorted(cumulative, u[0] * cumulative[-1], side="right"), len(syllables) - 1)
+    second = np.minimum(np.searchsorted(cumulative, u[2] * cumulative[-1], side="right"), len(syllables) - 1)
+    second = np.where(u[1] < REDUPLICATED_SHARE, first, second)
+    return first * len(syllables) + second
+
+
+def _first_distinct(codes: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """The first ``size`` distinct codes of each row in lane order, and which rows have enough."""
+    lanes = codes.shape[1]
+    earlier = np.tril(np.ones((lanes, lanes), dtype=bool), k=-1)  # earlier[j, i]: lane i comes before j
+    repeated = ((codes[:, :, None] == codes[:, None, :]) & earlier[None]).any(axis=2)
+    fresh = ~repeated
+    rank = np.cumsum(fresh, axis=1)
+    keep = fresh & (rank <= size)
+    enough = rank[:, -1] >= size
+    picked = np.zeros((len(codes), size), dtype=codes.dtype)
+    picked[enough] = codes[enough][keep[enough]].reshape(-1, size)
+    return picked, enough
 
 
 def vocabularies(size: int, seed: int, sessions) -> list[tuple[str, ...]]:
@@ -54,28 +71,16 @@ def vocabularies(size: int, seed: int, sessions) -> list[tuple[str, ...]]:
     vocabulary does not depend on which other sessions are drawn with it.
     """
     sessions = np.atleast_1d(np.asarray(sessions, dtype=np.int64))
-    result: list[tuple[str, ...] | None] = [None] * len(sessions)
-    lanes_done, width = 0, 4 * size
-    pending = np.arange(len(sessions))
-    found: list[list[str]] = [[] for _ in sessions]
-    while len(pending):
-        lanes = np.arange(lanes_done, lanes_done + width)
-        candidates = _candidate_words(seed, sessions[pending], lanes)
-        still = []
-        for row, words in zip(pending, candidates):
-            chosen = found[row]
-            for word in words:
-                if word not in chosen:
-                    chosen.append(word)
-                    if len(chosen) == size:
-                        break
-            if len(chosen) == size:
-                result[row] = tuple(chosen)
-            else:
-                still.append(row)
-        pending = np.asarray(still, dtype=np.int64)
-        lanes_done += width
-    return result  # type: ignore[return-value]
+    syllables, _ = syllable_table()
+    codes = np.zeros((len(sessions), size), dtype=np.int64)
+    pending, lanes = np.arange(len(sessions)), 3 * size
+    while len(pending):  # a row short of distinct words draws again with more lanes
+        picked, enough = _first_distinct(_candidate_codes(seed, sessions[pending], np.arange(lanes)), size)
+        codes[pending[enough]] = picked[enough]
+        pending, lanes = pending[~enough], lanes * 2
+    table = np.asarray(syllables, dtype=object)
+    words = table[codes // len(syllables)] + table[codes % len(syllables)]
+    return [tuple(row) for row in words.tolist()]
 
 
 def vocabulary(size: int, seed: int, session: int) -> tuple[str, ...]:

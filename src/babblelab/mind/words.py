@@ -121,7 +121,7 @@ def choose(policy: Policy, values: WordValues, rows: np.ndarray, need: np.ndarra
 def _thompson_draw(values, rows, need, seed, sessions, iteration):
     wins = values.wins[rows, need]
     losses = values.pulls[rows, need] - wins
-    u = rng.uniform(seed, sessions[:, None], iteration, "policy", np.arange(wins.shape[1])[None, :])
+    u = rng.uniform(seed, sessions[:, None], np.asarray(iteration)[..., None], "policy", np.arange(wins.shape[1])[None, :])
     theta = special.betaincinv(1.0 + wins, 1.0 + losses, u)
     return np.argmax(theta, axis=1)
 

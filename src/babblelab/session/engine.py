@@ -136,7 +136,7 @@ class Robot:
         self.iteration[rows] = n
         self.pending_need[rows] = -1
         self.pending_word[rows] = -1
-        mar = mar_at(self.reward_sums[rows], n, self.study.end.window)
+        mar = mar_at(self.reward_sums, rows, n, self.study.end.window)
         expression = feedback.expressions(reward, need, self.differential, self.dot_table, self.seed, sessions, n)
         reason = self._end_reason(rows, n, mar)
         self.end_reason[rows] = reason

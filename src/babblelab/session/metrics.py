@@ -21,9 +21,8 @@ def mar_curve(rewards, window: int = 5) -> np.ndarray:
     return (cumulative[n] - cumulative[start]) / (n - start)
 
 
-def mar_at(cumulative: np.ndarray, n: np.ndarray, window: int) -> np.ndarray:
-    """MAR_n per row from running sums ``cumulative`` (rows, T + 1); ``n`` is 1-based."""
-    rows = np.arange(len(n))
+def mar_at(cumulative: np.ndarray, rows: np.ndarray, n: np.ndarray, window: int) -> np.ndarray:
+    """MAR_n per row from running sums ``cumulative`` (sessions, T + 1); ``n`` is 1-based."""
     start = np.maximum(n - window, 0)
     return (cumulative[rows, n] - cumulative[rows, start]) / (n - start)
 

@@ -91,15 +91,17 @@ def _empty_trials(steps: int, n: int) -> dict:
 
 
 def _record(trials, levels, motivation, t, rows, prompt, objects, reaction, seeds):
+    # While every session runs, whole rows are written: much cheaper than a scatter.
+    where = slice(None) if len(rows) == trials["reward"].shape[1] else rows
     for name in ("iteration", "need", "ticks", "word", "p_word", "word_known"):
-        trials[name][t, rows] = getattr(prompt, name)
-    trials["object"][t, rows] = objects
+        trials[name][t, where] = getattr(prompt, name)
+    trials["object"][t, where] = objects
     for name in ("reward", "expression", "satisfied_need", "predicted_need", "mar", "end_reason"):
-        trials[name][t, rows] = getattr(reaction, name)
+        trials[name][t, where] = getattr(reaction, name)
     if seeds is not None:
-        trials["view_seed"][t, rows] = seeds
-    levels[t, rows] = prompt.levels
-    motivation[t, rows] = prompt.motivation
+        trials["view_seed"][t, where] = seeds
+    levels[t, where] = prompt.levels
+    motivation[t, where] = prompt.motivation
 
 
 def _views(robot: Robot, rows, iteration, objects):

@@ -1,0 +1,115 @@
+"""``babblelab simulate``: model caregivers stand in for people, in batches."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from babblelab.errors import UserError
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "simulate",
+        help="simulate a study with model caregivers",
+        description="Simulate sessions of a study with a model caregiver. Results are labelled simulated.",
+    )
+    parser.add_argument("--config", metavar="FILE.toml", help="study config (default: the built-in demo study)")
+    parser.add_argument("--caregiver", default="atp",
+                        help="random, oracle, exclusion, associative, atp, path/file.py:Class or package.module:Class (default: atp)")
+    parser.add_argument("--caregiver-param", action="append", default=[], metavar="KEY=VALUE",
+                        help="a caregiver constructor parameter, e.g. forgetting=0.3 (repeatable)")
+    parser.add_argument("--condition", default="both", help="dot, nondot, both, or a condition name (default: both)")
+    parser.add_argument("--policy", choices=("greedy", "epsilon_greedy", "softmax", "ucb1", "thompson"),
+                        help="override the study's word policy")
+    parser.add_argument("--sessions", type=int, default=1000, help="sessions per condition (default: 1000)")
+    parser.add_argument("--max-iterations", type=int, help="override the end rule's max_iterations")
+    parser.add_argument("--seed", type=int, default=0, help="master seed (default: 0)")
+    parser.add_argument("--perception", choices=("symbolic", "sift"), help="override the study's perceiver")
+    parser.add_argument("--out", metavar="DIR", help="write trials.csv, sessions.csv, … and mar.png here")
+    parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.set_defaults(handler=run)
+
+
+def parse_params(items: list[str]) -> dict:
+    params = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.isidentifier():
+            raise UserError(f"--caregiver-param {item!r}: expected KEY=VALUE")
+        try:
+            params[key] = float(value) if any(c in value for c in ".eE") else int(value)
+        except ValueError:
+            params[key] = value
+    return params
+
+
+def load_config(args):
+    from babblelab.study import default_study, load_study
+
+    study = load_study(args.config) if args.config else default_study()
+    overrides = {}
+    if args.policy:
+        overrides["policy"] = {"name": args.policy}
+        # a --policy applies to every condition, including those with their own policy
+        overrides["conditions"] = [{**c.model_dump(), "policy": None} for c in study.conditions]
+    if args.max_iterations is not None:
+        if args.max_iterations < 1:
+            raise UserError("--max-iterations must be at least 1")
+        overrides["end"] = {"max_iterations": args.max_iterations,
+                            "min_iterations": min(study.end.min_iterations, args.max_iterations)}
+    return study.with_overrides(**overrides) if overrides else study
+
+
+def _progress_bar(total: int, enabled: bool):
+    if not enabled or not sys.stderr.isatty():
+        return None, lambda: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, unit="session", desc="simulating", file=sys.stderr)
+    return bar.update, bar.close
+
+
+def run(args) -> int:
+    from babblelab.simulate.run import plot_mar, records, resolve_conditions, simulate, summary
+
+    study = load_config(args)
+    conditions = resolve_conditions(study, args.condition)
+    update, close = _progress_bar(args.sessions * len(conditions), not args.no_progress)
+    try:
+        result = simulate(study, args.caregiver, conditions, args.sessions, args.seed, args.perception,
+                          parse_params(args.caregiver_param), progress=update)
+    finally:
+        close()
+    report = summary(result)
+    if args.out:
+        from babblelab.export import write_export
+
+        out = Path(args.out)
+        write_export(out, records(result), name=f"{study.title} (simulated)")
+        plot_mar(result, out / "mar")
+        (out / "summary.json").write_text(json.dumps(report, indent=2) + "\n")
+    if args.json:
+        print(json.dumps(report))
+    else:
+        _print_summary(report, args.out)
+    return 0
+
+
+def _print_summary(report: dict, out) -> None:
+    print(f"SIMULATED study {report['study']}: {report['sessions']} sessions, {report['iterations']} iterations "
+          f"in {report['seconds']:.2f} s ({report['iterations_per_second']:,.0f} it/s), caregiver "
+          f"{report['caregiver']}, perception {report['perception']}")
+    for name, c in report["conditions"].items():
+        median = c["median_convergence_time"]
+        print(f"  {name:>14}: mean reward {c['mean_reward']:+.3f}, converged {c['converged_fraction']:.1%}, "
+              f"median convergence {'censored' if median is None else f'{median:g}'}, "
+              f"terminal accuracy {c['terminal_accuracy']:.3f}")
+    if "effect" in report:
+        e = report["effect"]
+        print(f"  effect ({e['dot']} vs {e['nondot']}, mean reward): Hedges' g = {e['hedges_g']:.3f} "
+              f"[{e['ci95'][0]:.3f}, {e['ci95'][1]:.3f}]")
+    if out:
+        print(f"  wrote {out}/trials.csv, sessions.csv, mar.png")

@@ -1,0 +1,177 @@
+"""A simulated study: every condition, a caregiver model, many sessions; and its summary."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from babblelab.caregivers import load_caregiver
+from babblelab.errors import UserError
+
+CHUNK = 10_000  # sessions per batch: bounds memory while keeping the arrays long
+
+
+@dataclass
+class SimulationRun:
+    study: object
+    caregiver: str
+    seed: int
+    perception: str
+    batches: dict = field(default_factory=dict)  # condition name -> list[BatchResult]
+    seconds: float = 0.0
+
+    @property
+    def sessions(self) -> int:
+        return sum(len(b.sessions) for chunks in self.batches.values() for b in chunks)
+
+    @property
+    def iterations(self) -> int:
+        return int(sum(b.iterations.sum() for chunks in self.batches.values() for b in chunks))
+
+
+def resolve_conditions(study, condition: str) -> list[str]:
+    """``both``/``all``: every condition; ``dot``/``nondot``: those with that feedback; else a name."""
+    names = [c.name for c in study.conditions]
+    if condition in ("both", "all"):
+        return names
+    if condition in names:
+        return [condition]
+    matching = [c.name for c in study.conditions if c.feedback == condition]
+    if matching:
+        return matching
+    raise UserError(f"unknown condition {condition!r}; use both, dot, nondot or one of {', '.join(names)}")
+
+
+def simulate(study, caregiver: str, conditions: list[str], sessions: int, seed: int,
+             perception: str | None = None, caregiver_params: dict | None = None, progress=None) -> SimulationRun:
+    """Run ``sessions`` sessions per condition; session ids never repeat across conditions."""
+    from babblelab.simulate.batch import run_batch
+
+    if sessions < 1:
+        raise UserError("--sessions must be at least 1")
+    load_caregiver(caregiver, caregiver_params)  # fail fast on a bad name or plugin
+    run = SimulationRun(study, caregiver, seed, perception or study.perception.kind)
+    started = time.perf_counter()
+    for k, name in enumerate(conditions):
+        run.batches[name] = []
+        for first in range(0, sessions, CHUNK):
+            ids = np.arange(k * sessions + first, k * sessions + min(first + CHUNK, sessions))
+            result = run_batch(study, name, load_caregiver(caregiver, caregiver_params), seed, ids,
+                               run.perception, on_step=progress)
+            run.batches[name].append(result)
+    run.seconds = time.perf_counter() - started
+    return run
+
+
+def _session_metrics(batches) -> dict[str, np.ndarray]:
+    rows = [b.summary(i) for b in batches for i in range(len(b.sessions))]
+    return {
+        "mean_reward": np.array([s.mean_reward for s in rows]),
+        "terminal_accuracy": np.array([s.terminal_accuracy for s in rows]),
+        "human_accuracy": np.array([s.human_accuracy for s in rows]),
+        "converged": np.array([s.converged for s in rows]),
+        "convergence_time": np.array([s.convergence_time or np.inf for s in rows], dtype=float),
+    }
+
+
+def mar_curve(batches) -> dict[str, list]:
+    """Mean and SD of MAR at each iteration over the sessions still running, and their number."""
+    mar = np.concatenate([b.trials["mar"] for b in batches], axis=1)
+    running = (~np.isnan(mar)).sum(axis=1)
+    keep = running > 0
+    with np.errstate(invalid="ignore"):
+        mean = np.nanmean(np.where(keep[:, None], mar, 0.0), axis=1)
+        sd = np.nanstd(np.where(keep[:, None], mar, 0.0), axis=1, ddof=1)
+    return {"iteration": (np.flatnonzero(keep) + 1).tolist(), "mean": mean[keep].tolist(),
+            "sd": [None if np.isnan(v) else float(v) for v in sd[keep]], "n_running": running[keep].tolist()}
+
+
+def _median_time(times: np.ndarray) -> float | None:
+    """Median convergence time with censored sessions as +inf; None when < half converged."""
+    finite = np.isfinite(times)
+    if finite.sum() * 2 < len(times):
+        return None
+    return float(np.median(times))
+
+
+def condition_summary(study, batches) -> dict:
+    metrics = _session_metrics(batches)
+    first = batches[0]
+    return {
+        "sessions": int(sum(len(b.sessions) for b in batches)),
+        "feedback": first.feedback,
+        "policy": first.policy,
+        "mean_reward": float(metrics["mean_reward"].mean()),
+        "mean_mar_by_iteration": mar_curve(batches)["mean"],
+        "converged_fraction": float(metrics["converged"].mean()),
+        "median_convergence_time": _median_time(metrics["convergence_time"]),
+        "terminal_accuracy": float(metrics["terminal_accuracy"].mean()),
+        "human_accuracy": float(np.nanmean(metrics["human_accuracy"])) if np.isfinite(metrics["human_accuracy"]).any() else None,
+    }
+
+
+def _effect(study, run: SimulationRun, metrics: dict) -> dict | None:
+    from babblelab.analysis.stats import hedges_g
+
+    pairs = []
+    for dot in study.conditions:
+        if dot.feedback != "dot" or dot.name not in metrics:
+            continue
+        for nondot in study.conditions:
+            same_policy = study.policy_for(dot.name) == study.policy_for(nondot.name)
+            if nondot.feedback == "nondot" and nondot.name in metrics and same_policy:
+                pairs.append((dot.name, nondot.name))
+    effects = []
+    for dot, nondot in pairs:
+        g, ci, warnings = hedges_g(metrics[dot]["mean_reward"], metrics[nondot]["mean_reward"], labels=(dot, nondot))
+        effects.append({"outcome": "mean_reward", "dot": dot, "nondot": nondot, "hedges_g": float(g),
+                        "ci95": [float(ci[0]), float(ci[1])], "warnings": list(warnings)})
+    if not effects:
+        return None
+    top = dict(effects[0])
+    if len(effects) > 1:
+        top["by_policy"] = effects
+    return top
+
+
+def summary(run: SimulationRun) -> dict:
+    metrics = {name: _session_metrics(chunks) for name, chunks in run.batches.items()}
+    result = {
+        "simulated": True,
+        "study": run.study.slug,
+        "caregiver": run.caregiver,
+        "perception": run.perception,
+        "seed": run.seed,
+        "sessions": run.sessions,
+        "iterations": run.iterations,
+        "seconds": round(run.seconds, 4),
+        "iterations_per_second": run.iterations / run.seconds if run.seconds > 0 else None,
+        "conditions": {name: condition_summary(run.study, chunks) for name, chunks in run.batches.items()},
+    }
+    effect = _effect(run.study, run, metrics)
+    if effect:
+        result["effect"] = effect
+    return result
+
+
+def records(run: SimulationRun):
+    """Export records of every simulated session (pseudonymous ids derived from the seed)."""
+    from babblelab.export import SessionRecord
+
+    end = run.study.end
+    for chunks in run.batches.values():
+        for batch in chunks:
+            for i, session in enumerate(batch.sessions):
+                yield SessionRecord(study=run.study.slug, session=f"sim-{run.seed}-{int(session)}",
+                                    participant=f"model-{run.seed}-{int(session)}", events=batch.events(i),
+                                    simulated=True, caregiver=run.caregiver, window=end.window,
+                                    criterion=end.criterion)
+
+
+def plot_mar(run: SimulationRun, stem) -> list:
+    from babblelab.analysis.figures import plot_mar_curves
+
+    curves = {name: mar_curve(chunks) for name, chunks in run.batches.items()}
+    return plot_mar_curves(curves, simulated=True, stem=stem)
