@@ -262,6 +262,9 @@ def _validate(data: dict, source: str) -> Study:
         first = error.errors()[0]
         where = _format_location(first["loc"])
         message = first["msg"].removeprefix("Value error, ")
+        given = first.get("input")
+        if isinstance(given, (str, int, float, bool)) and first["type"] != "value_error":
+            message += f" (got {given!r})"
         more = f" (and {error.error_count() - 1} more problems)" if error.error_count() > 1 else ""
         raise StudyError(f"{source}: {where}: {message}{more}") from None
 

@@ -1,0 +1,51 @@
+"""Study files: the shipped presets validate, and a bad file names the field."""
+
+from pathlib import Path
+
+import pytest
+
+from babblelab.study import StudyError, load_study, parse_study
+
+STUDIES = Path(__file__).resolve().parents[1] / "studies"
+
+
+@pytest.mark.parametrize("name", ["pilot-2023.toml", "heikkinen-2024.toml"])
+def test_shipped_studies_validate(name):
+    study = load_study(STUDIES / name)
+    assert study.needs == ("hunger", "thirst", "curiosity")
+    assert {c.feedback for c in study.conditions} == {"dot", "nondot"}
+
+
+def test_pilot_preset_matches_the_paper_setup():
+    study = load_study(STUDIES / "pilot-2023.toml")
+    assert (study.end.min_iterations, study.end.max_iterations) == (12, 16)
+    assert [o.label for o in study.objects] == ["Cookie", "Drink", "Teddy bear"]
+
+
+def test_heikkinen_crosses_dot_with_policy():
+    study = load_study(STUDIES / "heikkinen-2024.toml")
+    cells = {(c.feedback, study.policy_for(c.name).name) for c in study.conditions}
+    assert cells == {("dot", "greedy"), ("nondot", "greedy"), ("dot", "epsilon_greedy"), ("nondot", "epsilon_greedy")}
+
+
+@pytest.mark.parametrize("text, fragment", [
+    ('[policy]\nname = "sometimes"', "policy.name: Input should be 'greedy', 'epsilon_greedy', 'softmax', 'ucb1' or 'thompson' (got 'sometimes')"),
+    ("[end]\nmax_iterations = 0", "end.max_iterations"),
+    ('[end]\nrule = "whenever"', "end.rule"),
+    ("[vocabulary]\nsize = 50", "vocabulary.size"),
+    ("colour = 'blue'", "colour: Extra inputs are not permitted"),
+    ('[[objects]]\nid = "cookie"\nlabel = "Cookie"\nkey = "1"\nsatisfies = "boredom"', "satisfies must be one of hunger, thirst, curiosity"),
+    ('[feedback.dot]\nhunger = "dance"\nthirst = "head_nod"\ncuriosity = "antenna_wag"', "feedback.dot.hunger must be one of happy_arms, head_nod, antenna_wag"),
+    ("[motivation]\ninitial_low = 0.9\ninitial_high = 0.1", "initial_low must not exceed initial_high"),
+    ("[end\n", "not valid TOML"),
+])
+def test_bad_study_names_the_field(text, fragment):
+    with pytest.raises(StudyError) as caught:
+        parse_study(text, source="bad.toml")
+    assert fragment in str(caught.value)
+    assert str(caught.value).startswith("bad.toml: ")
+
+
+def test_missing_file_is_a_clear_error(tmp_path):
+    with pytest.raises(StudyError, match="no such study file"):
+        load_study(tmp_path / "absent.toml")
