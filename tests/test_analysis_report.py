@@ -343,3 +343,24 @@ def test_cli_help_describes_the_command(capsys):
         main(["analyze", "--help"])
     assert done.value.code == 0
     assert "--include-pilot" in capsys.readouterr().out
+
+
+# --------------------------------------------------------------------------- simulator output
+def test_analyze_reads_simulate_out_unchanged(tmp_path, capsys):
+    pytest.importorskip("babblelab.cli.simulate")
+    export = tmp_path / "sim"
+    assert main(["simulate", "--sessions", "8", "--max-iterations", "30", "--seed", "2", "--out", str(export),
+                 "--no-progress"]) == 0
+    capsys.readouterr()
+    result = analyze(str(export), tmp_path / "report", n_resamples=199)
+    assert result["simulated"] is True
+    assert result["sessions"]["by_feedback"] == {"dot": 8, "nondot": 8}
+    assert_curves_equal(result["fig3"], expected_mar_curves(export))
+    sessions = rows("sessions.csv", export)
+    dot = [float(s["mean_reward"]) for s in sessions if s["feedback"] == "dot"]
+    nondot = [float(s["mean_reward"]) for s in sessions if s["feedback"] == "nondot"]
+    welch = sps.ttest_ind(dot, nondot, equal_var=False)
+    assert math.isclose(result["outcomes"]["mean_reward"]["welch_t"]["statistic"], welch.statistic, abs_tol=TOL)
+    censored = sum(s["converged"] == "false" for s in sessions)
+    assert result["sessions"]["censored"] == censored
+    assert 'class="banner"' in (tmp_path / "report" / "report.html").read_text()

@@ -243,3 +243,12 @@ def test_compare_groups_has_the_stable_test_keys():
     results = stats.compare_groups(*SAMPLES["generic"], seed=0, n_resamples=99)
     assert list(results) == ["welch_t", "mann_whitney", "bootstrap_diff"]
     assert {r.effect_size_name for r in results.values()} == {"hedges_g", "rank_biserial_r", "mean_difference"}
+
+
+@pytest.mark.parametrize("t_obs,df", [(4.466880158173244, 58), (-7.5, 120), (12.0, 8), (0.0, 2)])
+def test_noncentral_bounds_survive_scipy_tail_nans(t_obs, df):
+    # SciPy's nct.cdf returns NaN at some far-tail points (e.g. t=4.467, df=58, ncp=-5.03);
+    # the search must not step there, and the bounds must still invert the cdf.
+    for target in (0.975, 0.025):
+        ncp = stats._noncentrality_bound(t_obs, df, target)
+        assert close(float(sps.nct.cdf(t_obs, df, ncp)), target)

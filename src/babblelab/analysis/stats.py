@@ -92,17 +92,31 @@ def hedges_correction(df: float) -> float:
     return math.exp(special.gammaln(df / 2) - 0.5 * math.log(df / 2) - special.gammaln((df - 1) / 2))
 
 
+def _noncentral_cdf(t_obs: float, df: float, ncp: float) -> float:
+    """P(T ≤ t_obs); SciPy's nct.cdf can return NaN far in a tail, where the value is 1 or 0."""
+    value = float(sps.nct.cdf(t_obs, df, ncp))
+    if not math.isfinite(value):
+        value = 1.0 - float(sps.nct.sf(t_obs, df, ncp))
+    if not math.isfinite(value):
+        value = 1.0 if ncp < t_obs else 0.0
+    return value
+
+
 def _noncentrality_bound(t_obs: float, df: float, target: float) -> float:
-    """The ncp with P(T ≤ t_obs | df, ncp) = target; the cdf falls as ncp grows."""
+    """The ncp with P(T ≤ t_obs | df, ncp) = target; the cdf falls as ncp grows.
+
+    The search starts from the normal approximation's spread, so the solver stays away from the
+    far tails where the noncentral t is hard to evaluate."""
 
     def excess(ncp: float) -> float:
-        return float(sps.nct.cdf(t_obs, df, ncp)) - target
+        return _noncentral_cdf(t_obs, df, ncp) - target
 
-    low, high = t_obs - 10.0, t_obs + 10.0
+    spread = 4 * math.sqrt(1 + t_obs**2 / (2 * df)) + 1
+    low, high = t_obs - spread, t_obs + spread
     while excess(low) < 0:
-        low -= 10.0
+        low -= spread
     while excess(high) > 0:
-        high += 10.0
+        high += spread
     return float(optimize.brentq(excess, low, high, xtol=1e-13, rtol=4 * np.finfo(float).eps, maxiter=500))
 
 
