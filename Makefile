@@ -1,0 +1,49 @@
+# BabbleLab: two commands on a fresh machine (see README "Quick start").
+#   make run    install everything into .venv, build the web app, run the demo
+#   make test   install what the tests need (chromium, PostgreSQL) and run every test
+
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+WEB_STAMP := web/node_modules/.installed
+APP := src/babblelab/server/static/app/index.html
+POSTGRES_URL_FILE := var/postgres-url
+
+.PHONY: run test install web demo test-python test-web system-deps postgres bench clean
+
+run: install web
+	$(BIN)/babblelab demo
+
+install: $(STAMP)
+
+$(STAMP): requirements.lock pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --disable-pip-version-check -r requirements.lock
+	$(BIN)/pip install --quiet --disable-pip-version-check --no-deps -e .
+	touch $@
+
+$(WEB_STAMP): web/package.json web/package-lock.json
+	cd web && npm ci --no-audit --no-fund --loglevel=error
+	touch $@
+
+web: $(WEB_STAMP)
+	cd web && npm run build
+
+# Debian's chromium for the end-to-end tests (never a downloaded browser).
+system-deps:
+	@command -v chromium >/dev/null 2>&1 || { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; }
+
+postgres:
+	@mkdir -p var
+	sh scripts/ci-postgres.sh | tail -n 1 > $(POSTGRES_URL_FILE)
+
+test: install web system-deps postgres
+	BABBLELAB_TEST_POSTGRES_URL=$$(cat $(POSTGRES_URL_FILE)) $(BIN)/pytest -q -p no:cacheprovider
+	cd web && npm test --silent
+
+bench: install
+	$(BIN)/python bench/simulate.py
+
+clean:
+	rm -rf $(VENV) web/node_modules web/dist var
