@@ -118,7 +118,7 @@ export class App {
         return screens.instructionsScreen(study, () => this.finishInstructions());
       case 'start':
         this.ensureStage();
-        return screens.startScreen(this.stageHost, server.iteration > 1 || this.local.instructionsDone, () => void this.unlockAudio());
+        return screens.startScreen(this.stageHost, server.iteration > 1 || server.last_outcome !== null, () => void this.unlockAudio());
       case 'trial':
         return this.buildTrial();
       case 'sam':

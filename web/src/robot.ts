@@ -80,7 +80,8 @@ function joint(name: string, parent: THREE.Object3D, position: [number, number, 
 function buildHead(neckRoll: THREE.Object3D, side: (name: string) => THREE.Object3D): THREE.Object3D {
   const head = new THREE.Group();
   head.name = 'head';
-  head.position.y = 0.13;
+  head.position.y = 0.15;
+  head.scale.setScalar(1.25); // a large head reads as young and friendly
   neckRoll.add(head);
   const shell = mesh(new THREE.SphereGeometry(0.13, 40, 28), material(COLORS.shell, 0.35));
   shell.scale.set(1.05, 0.88, 0.95);

@@ -25,6 +25,8 @@ interface Move {
   object: THREE.Object3D;
   from: THREE.Vector3;
   to: THREE.Vector3;
+  fromYaw: number;
+  toYaw: number;
   startMs: number | null;
   done: () => void;
 }
@@ -56,8 +58,8 @@ export class Stage {
     this.renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
     this.renderer.outputColorSpace = THREE.SRGBColorSpace;
     this.scene.background = new THREE.Color(0xdde7f0);
-    this.camera.position.set(0, 1.5, 2.35);
-    this.camera.lookAt(0, 1.0, 0.3);
+    this.camera.position.set(0, 1.4, 2.1);
+    this.camera.lookAt(0, 1.15, 0.3);
     this.addLights();
     this.scene.add(buildTable(TABLE_TOP));
     this.robot = buildRobot();
@@ -114,13 +116,14 @@ export class Stage {
     const object = this.objects.get(id);
     if (!object) return Promise.resolve();
     this.gazeTarget = this.robot.handOver.clone();
-    return this.moveTo(object, this.robot.handOver);
+    // Handed over front first, as one shows a child what it is given.
+    return this.moveTo(object, this.robot.handOver, Math.PI);
   }
 
   /** Put every object back on the table; the robot looks ahead again. */
   returnObjects(): Promise<void> {
     this.gazeTarget = null;
-    const moves = [...this.objects].map(([id, object]) => this.moveTo(object, this.homes.get(id)!));
+    const moves = [...this.objects].map(([id, object]) => this.moveTo(object, this.homes.get(id)!, 0));
     return Promise.all(moves).then(() => undefined);
   }
 
@@ -149,14 +152,16 @@ export class Stage {
     return (hit?.object.userData.objectId as ObjectId | undefined) ?? null;
   }
 
-  private moveTo(object: THREE.Object3D, to: THREE.Vector3): Promise<void> {
+  private moveTo(object: THREE.Object3D, to: THREE.Vector3, yaw: number): Promise<void> {
     this.moves = this.moves.filter((m) => m.object !== object);
     if (this.reducedMotion || object.position.distanceTo(to) < 1e-4) {
       object.position.copy(to);
+      object.rotation.y = yaw;
       return Promise.resolve();
     }
     return new Promise((done) => {
-      this.moves.push({ object, from: object.position.clone(), to: to.clone(), startMs: null, done });
+      const from = object.position.clone();
+      this.moves.push({ object, from, to: to.clone(), fromYaw: object.rotation.y, toYaw: yaw, startMs: null, done });
     });
   }
 
@@ -223,6 +228,7 @@ export class Stage {
       const f = Math.min(1, (nowMs - m.startMs) / MOVE_MS);
       const e = f < 0.5 ? 2 * f * f : 1 - (-2 * f + 2) ** 2 / 2;
       m.object.position.lerpVectors(m.from, m.to, e);
+      m.object.rotation.y = m.fromYaw + (m.toYaw - m.fromYaw) * e;
       m.object.position.y += Math.sin(Math.PI * e) * 0.12; // a small arc, as if handed over
       if (f >= 1) m.done();
       return f < 1;
