@@ -69,6 +69,8 @@ def plot_sam(sam: dict, dimensions: tuple[str, ...], simulated: bool, stem: Path
         positions = np.arange(len(dimensions)) + (index - (len(groups) - 1) / 2) * width
         colour = "#555555" if group == "pooled" else colour
         axes.bar(positions, np.nan_to_num(means), width, yerr=errors, capsize=3, color=colour, label=group)
+    if all(sam[group][d]["n"] == 0 for group in groups for d in dimensions):
+        axes.text(0.5, 0.5, "no questionnaire answers", transform=axes.transAxes, ha="center", va="center")
     axes.set_xticks(np.arange(len(dimensions)), dimensions)
     axes.set_ylim(0, 5.5)
     axes.set_ylabel("rating (1–5), mean ± SE")

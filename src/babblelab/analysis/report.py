@@ -355,14 +355,18 @@ def _tests_html(block: dict) -> str:
 
 def _convergence_html(block: dict) -> str:
     conv = block["convergence"]
+    groupings = ["by_condition"]
+    if set(conv["by_condition"]) != set(conv["by_feedback"]):  # otherwise the rows would repeat
+        groupings.append("by_feedback")
     rows = [
         [group, km["n"], km["n_events"], km["n_censored"], fmt(km["median"], 1, "not reached"),
          f"[{fmt(km['median_ci95'][0], 1, 'not reached')}, {fmt(km['median_ci95'][1], 1, 'not reached')}]"]
-        for grouping in ("by_condition", "by_feedback") for group, km in conv[grouping].items()
+        for grouping in groupings for group, km in conv[grouping].items()
     ]
     lr = conv["logrank"]
+    p_text = "p < 0.001" if lr["p_value"] is not None and lr["p_value"] < 0.001 else f"p = {_p(lr['p_value'])}"
     return (_table(["group", "sessions", "converged", "censored", "median iterations", "95 % CI"], rows)
-            + f"<p>Log-rank test, DOT vs non-DOT: χ²(1) = {fmt(lr['statistic'], 3)}, p = {_p(lr['p_value'])}.</p>")
+            + f"<p>Log-rank test, DOT vs non-DOT: χ²(1) = {fmt(lr['statistic'], 3)}, {html.escape(p_text)}.</p>")
 
 
 def _table1_html(table1: dict) -> str:
