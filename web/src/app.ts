@@ -25,7 +25,6 @@ export interface AppDeps {
   storage: Storage | null;
   studySlug: string | null;
   hook: TestHook;
-  reducedMotion: () => boolean;
   createStage: (canvas: HTMLCanvasElement, objectIds: ObjectId[]) => Stage;
 }
 
@@ -184,7 +183,11 @@ export class App {
   private updateTrial(): void {
     const view = this.trial;
     const prompt = this.server?.prompt;
-    if (!view || !prompt) return;
+    if (!view) return;
+    if (!prompt) {
+      view.status.textContent = 'Please wait for the robot…';
+      return;
+    }
     view.title.textContent = `Round ${prompt.iteration}`;
     if (view.caption) view.caption.textContent = `The robot says: “${prompt.word}”`;
     if (!this.busy) view.status.textContent = 'Listen to the robot, then give it what you think it wants.';
@@ -229,6 +232,7 @@ export class App {
       const reply = await this.d.api.give(prompt.iteration, id, this.see(id));
       this.d.hook.lastGiveReplyAt = performance.now();
       this.unsent = null;
+      if (reply.next) this.d.audio.preload(reply.next.audio_url); // ready when the feedback ends
       await this.showFeedback(reply);
       await this.advance(reply);
     } catch (error) {

@@ -51,7 +51,6 @@ const app = new App({
   storage: storage(),
   studySlug: params.get('study'),
   hook,
-  reducedMotion: () => motionQuery.matches,
   createStage: (canvas, objectIds) => {
     stage = new Stage(canvas, objectIds, motionQuery.matches, {
       onFirstFrame: (at) => (hook.firstFrameAt = at),
