@@ -12,6 +12,7 @@ roll back, reload from the log, and answer from it.
 from __future__ import annotations
 
 import base64
+import contextlib
 import binascii
 import hashlib
 import logging
@@ -112,6 +113,11 @@ class LiveService:
         self.cache = SessionCache(cache_size)
         self._studies: dict[int, Study] = {}
         self._studies_lock = threading.Lock()
+        # SQLite has one writer at a time and makes waiting writers poll (sleeps of up to
+        # 100 ms in its busy handler), which wrecks tail latency under load. Queueing this
+        # process's writers on a lock first means at most one of them polls. PostgreSQL
+        # lets writers of different sessions commit in parallel, so it needs no lock.
+        self._writer = threading.Lock() if engine.dialect.name == "sqlite" else contextlib.nullcontext()
 
     # Studies ----------------------------------------------------------------------------------
 
@@ -129,7 +135,7 @@ class LiveService:
 
     def join(self, slug: str, pilot: bool, invite: str | None) -> JoinResponse:
         def attempt() -> tuple[JoinResponse, str, Session | None]:
-            with self.write() as db, db.begin():
+            with self._writer, self.write() as db, db.begin():
                 study_row = repo.study_by_slug(db, slug, for_update=True)
                 if study_row is None:
                     raise ApiError(404, f"no study {slug!r}")
@@ -225,7 +231,7 @@ class LiveService:
 
         def attempt() -> tuple[T, str, Session]:
             factory = self.write if write else self.read
-            with factory() as db, db.begin():
+            with self._writer if write else contextlib.nullcontext(), factory() as db, db.begin():
                 row = repo.session_by_token(db, token, for_update=write)
                 if row is None:
                     raise ApiError(401, "unknown session token")
