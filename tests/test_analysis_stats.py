@@ -96,9 +96,10 @@ def test_hedges_g_is_statsmodels_d_times_the_exact_correction(name):
     cohens_d = smd_bc / (1 - 3 / (4 * (n1 + n2) - 9))  # statsmodels applies the approximate J
     df = n1 + n2 - 2
     exact_j = special.gamma(df / 2) / (math.sqrt(df / 2) * special.gamma((df - 1) / 2))
-    g, _, notes = stats.hedges_g(x, y)
-    assert close(g, exact_j * cohens_d)
-    assert notes == []
+    result = stats.hedges_g_result(x, y)
+    assert close(result.effect_size, exact_j * cohens_d)
+    assert close(result.details["cohens_d"], cohens_d)
+    assert result.p_value is None and result.warnings == ()
 
 
 @pytest.mark.parametrize("name", [n for n in SAMPLES if n != "equal_groups"])
@@ -107,7 +108,9 @@ def test_hedges_g_interval_inverts_the_noncentral_t(name):
     n1, n2 = len(x), len(y)
     df = n1 + n2 - 2
     t_pooled = sps.ttest_ind(x, y, equal_var=True).statistic
-    g, (low, high), _ = stats.hedges_g(x, y)
+    result = stats.hedges_g_result(x, y)
+    g, (low, high) = result.effect_size, result.ci95
+    assert close(result.details["pooled_t"], t_pooled)
     j = stats.hedges_correction(df)
     scale = math.sqrt(n1 * n2 / (n1 + n2))
     assert low < g < high
@@ -118,7 +121,7 @@ def test_hedges_g_interval_inverts_the_noncentral_t(name):
 def test_hedges_g_interval_approaches_the_normal_approximation_for_large_groups():
     x = np.random.default_rng(1).normal(0.5, 1, 400)
     y = np.random.default_rng(2).normal(0.0, 1, 400)
-    g, (low, high), _ = stats.hedges_g(x, y)
+    g, (low, high) = stats.hedges_g_result(x, y).effect_size, stats.hedges_g_result(x, y).ci95
     smd, variance = effectsize_smd(x.mean(), x.std(ddof=1), 400, y.mean(), y.std(ddof=1), 400)
     assert abs(g - smd) < 1e-3
     assert abs(low - (smd - 1.959964 * math.sqrt(variance))) < 5e-3
@@ -126,15 +129,16 @@ def test_hedges_g_interval_approaches_the_normal_approximation_for_large_groups(
 
 
 def test_hedges_g_for_identical_groups_is_zero_with_a_symmetric_interval():
-    g, (low, high), _ = stats.hedges_g(*SAMPLES["equal_groups"])
+    result = stats.hedges_g_result(*SAMPLES["equal_groups"])
+    g, (low, high) = result.effect_size, result.ci95
     assert g == 0.0
     assert close(low, -high)
 
 
 def test_hedges_g_is_undefined_below_four_values():
-    g, ci, notes = stats.hedges_g([1.0, 2.0], [3.0])
-    assert math.isnan(g) and all(math.isnan(v) for v in ci)
-    assert "at least 4" in notes[0]
+    result = stats.hedges_g_result([1.0, 2.0], [3.0])
+    assert math.isnan(result.effect_size) and all(math.isnan(v) for v in result.ci95)
+    assert "at least 4" in result.warnings[0]
 
 
 # --------------------------------------------------------------------------- Mann–Whitney
@@ -252,3 +256,10 @@ def test_noncentral_bounds_survive_scipy_tail_nans(t_obs, df):
     for target in (0.975, 0.025):
         ncp = stats._noncentrality_bound(t_obs, df, target)
         assert close(float(sps.nct.cdf(t_obs, df, ncp)), target)
+
+
+def test_the_light_hedges_g_form_returns_g_interval_and_warnings():
+    x, y = SAMPLES["group_of_two"]
+    g, ci, notes = stats.hedges_g(x, y, labels=("dot", "nondot"))
+    full = stats.hedges_g_result(x, y)
+    assert g == full.effect_size and ci == full.ci95 and notes == list(full.warnings)

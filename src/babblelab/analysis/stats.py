@@ -120,28 +120,45 @@ def _noncentrality_bound(t_obs: float, df: float, target: float) -> float:
     return float(optimize.brentq(excess, low, high, xtol=1e-13, rtol=4 * np.finfo(float).eps, maxiter=500))
 
 
+HEDGES_CI_METHOD = "noncentral t inversion of the pooled t, scaled by the exact Hedges J"
+
+
 def hedges_g(x, y, labels: Sequence[str] = ("x", "y")) -> tuple[float, tuple[float, float], list[str]]:
-    """Hedges' g of x − y, its noncentral-t 95 % CI (times J), and warnings."""
+    """(g, 95 % CI, warnings): the light form used by the simulator's summary (keep its shape)."""
+    result = hedges_g_result(x, y, labels)
+    return result.effect_size, result.ci95, list(result.warnings)
+
+
+def hedges_g_result(x, y, labels: Sequence[str] = ("x", "y")) -> GroupComparison:
+    """Hedges' g of x − y with its noncentral-t 95 % CI (times J). ``statistic`` is g too;
+    an effect size has no p value (None). ``details`` hold Cohen's d, J and the pooled t."""
     x, y = as_sample(x, labels[0]), as_sample(y, labels[1])
     n1, n2 = len(x), len(y)
+    g, ci, notes, details = _hedges_parts(x, y)
+    return GroupComparison("hedges_g", g, None, g, "hedges_g", ci, HEDGES_CI_METHOD, (n1, n2),
+                           "bias-corrected standardised mean difference (pooled SD)", tuple(notes), details)
+
+
+def _hedges_parts(x: np.ndarray, y: np.ndarray):
+    n1, n2 = len(x), len(y)
     df = n1 + n2 - 2
-    nan_result = (math.nan, (math.nan, math.nan))
+    undefined = (math.nan, (math.nan, math.nan))
     if n1 == 0 or n2 == 0:
-        return *nan_result, ["Hedges' g is undefined: a group is empty"]
+        return *undefined, ["Hedges' g is undefined: a group is empty"], {}
     if df < 2:
-        return *nan_result, [f"Hedges' g is undefined with {n1 + n2} values in total (needs at least 4)"]
+        return *undefined, [f"Hedges' g is undefined with {n1 + n2} values in total (needs at least 4)"], {}
     sum_squares = np.sum((x - x.mean()) ** 2) + np.sum((y - y.mean()) ** 2)
     pooled_sd = math.sqrt(sum_squares / df)
     if pooled_sd == 0:
-        return *nan_result, ["Hedges' g is undefined: every value within each group is identical (pooled SD 0)"]
-    d = (x.mean() - y.mean()) / pooled_sd
+        return *undefined, ["Hedges' g is undefined: every value within each group is identical (pooled SD 0)"], {}
+    d = float((x.mean() - y.mean()) / pooled_sd)
     correction = hedges_correction(df)
-    scale = math.sqrt(n1 * n2 / (n1 + n2))  # t = d * scale
+    scale = math.sqrt(n1 * n2 / (n1 + n2))  # pooled t = d * scale
     t_obs = d * scale
     ncp_low = _noncentrality_bound(t_obs, df, 0.975)
     ncp_high = _noncentrality_bound(t_obs, df, 0.025)
     ci = (correction * ncp_low / scale, correction * ncp_high / scale)
-    return correction * d, ci, []
+    return correction * d, ci, [], {"cohens_d": d, "correction_j": correction, "pooled_t": t_obs}
 
 
 def welch_t(x, y, labels: Sequence[str] = ("x", "y")) -> GroupComparison:
@@ -164,18 +181,18 @@ def welch_t(x, y, labels: Sequence[str] = ("x", "y")) -> GroupComparison:
             p_value = float(2 * sps.t.sf(abs(t_value), df))
             half_width = float(sps.t.ppf(0.975, df)) * se
             diff_low, diff_high = diff - half_width, diff + half_width
-    g, g_ci, g_notes = hedges_g(x, y, labels)
+    effect = hedges_g_result(x, y, labels)
     return GroupComparison(
         test="welch_t",
         statistic=float(t_value),
         p_value=float(p_value),
-        effect_size=float(g),
+        effect_size=effect.effect_size,
         effect_size_name="hedges_g",
-        ci95=g_ci,
-        ci95_method="noncentral t inversion of the pooled t, scaled by the exact Hedges J",
+        ci95=effect.ci95,
+        ci95_method=HEDGES_CI_METHOD,
         n=(n1, n2),
         method="Welch two-sided t test (Welch–Satterthwaite df)",
-        warnings=tuple(notes + g_notes),
+        warnings=tuple(notes) + effect.warnings,
         details={
             "df": float(df),
             "mean_difference": float(diff),
