@@ -67,8 +67,15 @@ export function instructionsScreen(study: Study, onDone: () => void): HTMLElemen
     { class: 'screen' },
     heading('How it works'),
     h('div', { class: 'study-text' }, ...paragraphs(study.instructions_text)),
+    h('p', {}, howToGive(study.objects)),
     primary('Continue', onDone),
   );
+}
+
+/** The three ways to give, spelled out for participants new to computers. */
+function howToGive(objects: StudyObject[]): string {
+  const keys = objects.map((o) => `${o.key} for the ${o.label.toLowerCase()}`).join(', ');
+  return `To give the robot an object, tap or click its button, or click the object on the table. With a keyboard, press ${keys}.`;
 }
 
 export function startScreen(stageHost: HTMLElement, resuming: boolean, onStart: () => void): HTMLElement {
@@ -77,8 +84,8 @@ export function startScreen(stageHost: HTMLElement, resuming: boolean, onStart: 
     { class: 'screen' },
     heading(resuming ? 'Welcome back' : 'Ready?'),
     h('p', {}, resuming ? 'Tap the button to continue where you left off. Please turn your sound on.' : 'Please turn your sound on. The robot will speak when you start.'),
-    stageHost,
     primary(resuming ? 'Tap to continue' : 'Tap to start', onStart, { class: 'button primary huge' }),
+    stageHost,
   );
 }
 
