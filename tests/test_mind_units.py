@@ -35,6 +35,16 @@ def test_reduplicated_and_variegated_words_both_occur():
     assert 0.2 < reduplicated < 0.8
 
 
+def test_cached_streams_equal_the_direct_hash():
+    streams = rng.Streams(5, np.arange(50))
+    rows = np.array([3, 17, 49])
+    assert np.array_equal(streams.uniform("policy", rows, np.array([2, 2, 9])),
+                          rng.uniform(5, rows, np.array([2, 2, 9]), "policy"))
+    lanes = streams.uniform("policy", rows, np.array([2, 2, 9]), np.arange(4))
+    assert np.array_equal(lanes, rng.uniform(5, rows[:, None], np.array([2, 2, 9])[:, None], "policy",
+                                             np.arange(4)[None, :]))
+
+
 def test_counter_based_draws_are_pure_functions_of_their_coordinates():
     a = rng.uniform(5, np.arange(1000), 7, "policy")
     b = rng.uniform(5, np.array([123]), 7, "policy")
@@ -50,7 +60,8 @@ DOT_TABLE = feedback.dot_table(("hunger", "thirst", "curiosity"),
 def test_dot_feedback_is_the_configured_mapping_and_sad_on_failure():
     need = np.array([0, 1, 2, 0, 1, 2])
     reward = np.array([1, 1, 1, -1, -1, -1])
-    shown = feedback.expressions(reward, need, True, DOT_TABLE, 1, np.arange(6), 3)
+    shown = feedback.expressions(reward, need, True, DOT_TABLE, rng.Streams(1, np.arange(6)), np.arange(6),
+                                 np.full(6, 3))
     names = [feedback.EXPRESSIONS[i] for i in shown]
     assert names == ["happy_arms", "head_nod", "antenna_wag", "sad", "sad", "sad"]
 
@@ -58,7 +69,8 @@ def test_dot_feedback_is_the_configured_mapping_and_sad_on_failure():
 def test_nondot_feedback_is_independent_of_the_need():
     n = 30_000
     need = np.arange(n) % 3
-    shown = feedback.expressions(np.ones(n, dtype=int), need, False, DOT_TABLE, 11, np.arange(n), 1)
+    shown = feedback.expressions(np.ones(n, dtype=int), need, False, DOT_TABLE, rng.Streams(11, np.arange(n)),
+                                 np.arange(n), np.ones(n, dtype=int))
     table = np.zeros((3, 3))
     np.add.at(table, (need, shown - 1), 1)
     chi2 = stats.chi2_contingency(table)

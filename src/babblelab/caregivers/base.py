@@ -56,9 +56,14 @@ class BatchCaregiver:
         self.sessions = np.asarray(sessions, dtype=np.int64)
         self.n_objects = len(study.objects)
         self.n_words = len(vocabularies[0])
+        self.streams = rng.Streams(self.seed, self.sessions)
+
+    def _select(self, rows):
+        """``rows`` for plain gathers, or a slice while every session is in the step (no copy)."""
+        return slice(None) if len(rows) == len(self.sessions) else rows
 
     def _uniform(self, rows, iteration, lane=0) -> np.ndarray:
-        return rng.uniform(self.seed, self.sessions[rows], iteration, "caregiver", lane)
+        return self.streams.uniform("caregiver", rows, iteration, lane)
 
     def choose(self, rows, iteration, word, need) -> np.ndarray:
         raise NotImplementedError

@@ -32,7 +32,7 @@ class RandomCaregiver(BatchCaregiver):
     name = "random"
 
     def choose(self, rows, iteration, word, need):
-        return rng.integers(self.n_objects, self.seed, self.sessions[rows], iteration, "caregiver")
+        return self.streams.integers(self.n_objects, "caregiver", rows, iteration)
 
 
 class OracleCaregiver(BatchCaregiver):
@@ -129,16 +129,18 @@ class ATPCaregiver(BatchCaregiver):
         self.scale_p = np.ones(n)
 
     def values(self, rows, word) -> np.ndarray:
-        prospective = np.einsum("re,reo->ro", self.expectancy[rows, word], self.outcome_object[rows])
-        return (self.retrospective[rows, word] * self.scale_r[rows, None]
-                + self.kappa * prospective * (self.scale_p[rows] ** 2)[:, None])
+        at = self._select(rows)
+        expected = self.expectancy[rows, word]
+        prospective = (expected[:, :, None] * self.outcome_object[at]).sum(axis=1)
+        return (self.retrospective[rows, word] * self.scale_r[at, None]
+                + self.kappa * prospective * (self.scale_p[at] ** 2)[:, None])
 
     def choose(self, rows, iteration, word, need):
         return _softmax_choice(self.values(rows, word), self.beta, self._uniform(rows, iteration))
 
     def observe(self, rows, iteration, word, objects, reward, expression):
         self._forget(rows)
-        scale = self.scale_r[rows]
+        scale = self.scale_r[self._select(rows)]
         r = self.retrospective[rows, word, objects] * scale
         self.retrospective[rows, word, objects] = (r + self.alpha * (reward - r)) / scale
         won = reward > 0
@@ -146,11 +148,12 @@ class ATPCaregiver(BatchCaregiver):
             self._learn_outcome(rows[won], word[won], objects[won], expression[won] - 1)
 
     def _forget(self, rows):
-        self.scale_r[rows] *= self.keep_r
-        self.scale_p[rows] *= self.keep_p
+        at = self._select(rows)
+        self.scale_r[at] *= self.keep_r
+        self.scale_p[at] *= self.keep_p
         for scale, tables in ((self.scale_r, (self.retrospective,)), (self.scale_p, (self.expectancy, self.outcome_object))):
-            tiny = rows[scale[rows] < 1e-100]
-            if len(tiny):  # fold the factor back in before it underflows
+            if scale[at].min() < 1e-100:  # fold the factor back in before it underflows
+                tiny = rows[scale[rows] < 1e-100]
                 for table in tables:
                     table[tiny] *= scale[tiny, None, None]
                 scale[tiny] = 1.0

@@ -22,11 +22,11 @@ def dot_table(needs: tuple[str, ...], mapping: dict[str, str]) -> np.ndarray:
 
 
 def expressions(reward: np.ndarray, need: np.ndarray, differential: bool, table: np.ndarray,
-                seed: int, sessions: np.ndarray, iteration: int) -> np.ndarray:
+                streams: rng.Streams, rows: np.ndarray, iteration: np.ndarray) -> np.ndarray:
     """Expression index per row (0 = sad)."""
     if differential:
         positive = table[need]
     else:
         # Drawn from its own stream, so the draw never shifts any other random number.
-        positive = 1 + rng.integers(len(POSITIVE), seed, sessions, iteration, "feedback")
+        positive = 1 + streams.integers(len(POSITIVE), "feedback", rows, iteration)
     return np.where(reward > 0, positive, 0)

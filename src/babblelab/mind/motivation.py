@@ -38,21 +38,32 @@ def decayed(levels: np.ndarray, ticks: np.ndarray, decay: np.ndarray) -> np.ndar
 
 def ticks_to_threshold(levels: np.ndarray, stimulus: np.ndarray, decay: np.ndarray,
                        threshold: float, max_ticks: int) -> np.ndarray:
-    """Fewest noiseless ticks after which some m_i ≥ θ (closed form, capped at max_ticks).
+    """Fewest noiseless ticks after which some m_i ≥ θ (closed form, capped at max_ticks)."""
+    return wait_for_need(levels, stimulus, decay, threshold, max_ticks)[0]
+
+
+def wait_for_need(levels: np.ndarray, stimulus: np.ndarray, decay: np.ndarray, threshold: float,
+                  max_ticks: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Noiseless ticks until some m_i ≥ θ; returns (ticks, levels then, motivation then).
 
     Why closed form: between trials the robot may wait dozens of ticks; stepping them one by
     one would dominate a batched simulation. m_i reaches θ once x_i ≤ 1 − θ/(1 + s_i).
     """
     target = IDEAL - threshold / (1.0 + stimulus)
-    with np.errstate(invalid="ignore"):
-        exact = (levels - target) / decay[None, :]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        exact = (levels - target) / decay
     # The tolerance keeps 15.000000000000002 from becoming 16; the check below then
     # adds the one tick back wherever rounding really left m a hair below θ.
     per_need = np.where(target < 0.0, np.inf, np.ceil(np.maximum(exact - 1e-9, 0.0)))
     ticks = np.minimum(per_need.min(axis=1), max_ticks).astype(np.int64)
-    short = motivation(decayed(levels, ticks, decay), stimulus).max(axis=1) < threshold
-    ticks = np.where(short & (ticks < max_ticks), ticks + 1, ticks)
-    return ticks
+    after = decayed(levels, ticks, decay)
+    m = motivation(after, stimulus)
+    short = np.flatnonzero((m.max(axis=1) < threshold) & (ticks < max_ticks))
+    if len(short):
+        ticks[short] += 1
+        after[short] = decayed(levels[short], ticks[short], decay)
+        m[short] = motivation(after[short], stimulus[short])
+    return ticks, after, m
 
 
 def noisy_ticks(levels: np.ndarray, stimulus: np.ndarray, decay: np.ndarray, threshold: float,
@@ -73,14 +84,25 @@ def noisy_ticks(levels: np.ndarray, stimulus: np.ndarray, decay: np.ndarray, thr
     return ticks, levels
 
 
-def strongest_need(m: np.ndarray, tie_u: np.ndarray) -> np.ndarray:
-    """argmax_i m_i, with exact ties broken uniformly by ``tie_u``."""
-    best = m.max(axis=1, keepdims=True)
-    ties = m >= best
-    count = ties.sum(axis=1)
-    pick = np.minimum((tie_u * count).astype(np.int64), count - 1)
-    rank = np.cumsum(ties, axis=1) - 1
-    return np.argmax(ties & (rank == pick[:, None]), axis=1)
+def strongest_need(m: np.ndarray, tie_uniform) -> np.ndarray:
+    """argmax_i m_i, with exact ties broken uniformly.
+
+    ``tie_uniform`` is an array of uniforms per row, or a function from the tied rows'
+    positions to their uniforms, so a batch draws random numbers only where ties occur.
+    """
+    need = m.argmax(axis=1)
+    ties = (m >= m[np.arange(len(m)), need][:, None]).sum(axis=1) > 1
+    if not ties.any():
+        return need
+    tied = np.flatnonzero(ties)
+    u = tie_uniform(tied) if callable(tie_uniform) else np.asarray(tie_uniform)[tied]
+    sub = m[tied]
+    best = sub >= sub.max(axis=1, keepdims=True)
+    count = best.sum(axis=1)
+    pick = np.minimum((u * count).astype(np.int64), count - 1)
+    rank = np.cumsum(best, axis=1) - 1
+    need[tied] = np.argmax(best & (rank == pick[:, None]), axis=1)
+    return need
 
 
 def consume(levels: np.ndarray, response: np.ndarray) -> np.ndarray:

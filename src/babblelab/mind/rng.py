@@ -38,21 +38,59 @@ def _mix(z: np.ndarray) -> np.ndarray:
     return z ^ (z >> np.uint64(31))
 
 
+def session_keys(seed: int, session, purpose: str) -> np.ndarray:
+    """The (seed, session, purpose) part of the hash, computed once per batch."""
+    with np.errstate(over="ignore"):
+        z = _mix(np.atleast_1d(np.asarray(seed, dtype=np.uint64)) * _GOLDEN + np.uint64(PURPOSES[purpose]))
+        return _mix(z + np.asarray(session, dtype=np.uint64) * _GOLDEN)
+
+
+def keyed_hash(keys: np.ndarray, counter, lane=0) -> np.ndarray:
+    with np.errstate(over="ignore"):
+        z = _mix(keys + np.asarray(counter, dtype=np.uint64) * _GOLDEN)
+        return _mix(z + np.asarray(lane, dtype=np.uint64) * _GOLDEN)
+
+
 def hash64(seed: int, session, counter, purpose: str, lane=0) -> np.ndarray:
     """64-bit hash of the coordinates; arrays broadcast against each other."""
-    code = PURPOSES[purpose]
-    with np.errstate(over="ignore"):
-        z = _mix(np.atleast_1d(np.asarray(seed, dtype=np.uint64)) * _GOLDEN + np.uint64(code))
-        z = _mix(z + np.asarray(session, dtype=np.uint64) * _GOLDEN)
-        z = _mix(z + np.asarray(counter, dtype=np.uint64) * _GOLDEN)
-        z = _mix(z + np.asarray(lane, dtype=np.uint64) * _GOLDEN)
-    return z
+    return keyed_hash(session_keys(seed, session, purpose), counter, lane)
+
+
+def _to_unit(bits: np.ndarray) -> np.ndarray:
+    return (bits >> np.uint64(11)).astype(np.float64) * _TO_UNIT
+
+
+class Streams:
+    """The draws of a batch of sessions, with each purpose's session keys cached."""
+
+    def __init__(self, seed: int, sessions: np.ndarray):
+        self.seed = int(seed)
+        self.sessions = np.asarray(sessions, dtype=np.int64)
+        self._keys: dict[str, np.ndarray] = {}
+
+    def keys(self, purpose: str) -> np.ndarray:
+        if purpose not in self._keys:
+            self._keys[purpose] = session_keys(self.seed, self.sessions, purpose)
+        return self._keys[purpose]
+
+    def uniform(self, purpose: str, rows, counter, lane=0) -> np.ndarray:
+        """Uniforms in [0, 1) for the sessions at ``rows``, one per row (or (rows, lanes) when
+        ``lane`` is a 1-D array); equal to ``uniform(seed, session, counter, purpose, lane)``."""
+        keys = self.keys(purpose)[rows]
+        if np.ndim(lane) > 0:
+            keys = keys[:, None]
+            counter = np.asarray(counter)[..., None] if np.ndim(counter) else counter
+            lane = np.asarray(lane).reshape(1, -1)
+        return _to_unit(keyed_hash(keys, counter, lane))
+
+    def integers(self, high: int, purpose: str, rows, counter, lane=0) -> np.ndarray:
+        values = np.floor(self.uniform(purpose, rows, counter, lane) * high).astype(np.int64)
+        return np.minimum(values, high - 1)
 
 
 def uniform(seed: int, session, counter, purpose: str, lane=0) -> np.ndarray:
     """Uniform floats in [0, 1), one per broadcast coordinate."""
-    bits = hash64(seed, session, counter, purpose, lane) >> np.uint64(11)
-    return bits.astype(np.float64) * _TO_UNIT
+    return _to_unit(hash64(seed, session, counter, purpose, lane))
 
 
 def integers(high: int, seed: int, session, counter, purpose: str, lane=0) -> np.ndarray:

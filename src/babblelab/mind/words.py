@@ -108,20 +108,20 @@ def probabilities(policy: Policy, values: WordValues, rows: np.ndarray, need: np
 
 
 def choose(policy: Policy, values: WordValues, rows: np.ndarray, need: np.ndarray,
-           seed: int, sessions: np.ndarray, iteration: int) -> tuple[np.ndarray, np.ndarray]:
+           streams: rng.Streams, iteration: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Draw a word per row; returns (word index, probability of that word)."""
     p = probabilities(policy, values, rows, need)
     if policy.name == "thompson":
-        word = _thompson_draw(values, rows, need, seed, sessions, iteration)
+        word = _thompson_draw(values, rows, need, streams, iteration)
     else:
-        word = rng.categorical(p, rng.uniform(seed, sessions, iteration, "policy"))
+        word = rng.categorical(p, streams.uniform("policy", rows, iteration))
     return word, p[np.arange(len(rows)), word]
 
 
-def _thompson_draw(values, rows, need, seed, sessions, iteration):
+def _thompson_draw(values, rows, need, streams, iteration):
     wins = values.wins[rows, need]
     losses = values.pulls[rows, need] - wins
-    u = rng.uniform(seed, sessions[:, None], np.asarray(iteration)[..., None], "policy", np.arange(wins.shape[1])[None, :])
+    u = streams.uniform("policy", rows, iteration, np.arange(wins.shape[1]))
     theta = special.betaincinv(1.0 + wins, 1.0 + losses, u)
     return np.argmax(theta, axis=1)
 

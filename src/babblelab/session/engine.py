@@ -81,6 +81,7 @@ class Robot:
         self.pending_need = np.full(n, -1, dtype=np.int64)
         self.pending_word = np.full(n, -1, dtype=np.int64)
         self.perceiver = make_perceiver(self.perception, study, self.sessions, self.seed)
+        self.streams = rng.Streams(self.seed, self.sessions)
 
     def _draw_vocabulary(self) -> list[tuple[str, ...]]:
         spec = self.study.vocabulary
@@ -95,51 +96,54 @@ class Robot:
         return self.end_reason > 0
 
     # One trial ---------------------------------------------------------------------------
+    def _select(self, rows: np.ndarray):
+        """``rows`` for plain gathers, or a slice while every session is in the step (no copy)."""
+        return slice(None) if len(rows) == len(self.sessions) else rows
+
     def prompt(self, rows: np.ndarray) -> Prompt:
         """Ticks pass until a need is strong enough; the robot expresses it and babbles."""
-        sessions = self.sessions[rows]
-        n = self.iteration[rows] + 1
-        stimulus = self.perceiver.stimulus()[rows]
-        ticks, levels = self._wait_for_need(rows, stimulus)
-        self.levels[rows] = levels
-        self.clock[rows] += ticks
-        m = motivation.motivation(levels, stimulus)
-        need = motivation.strongest_need(m, rng.uniform(self.seed, sessions, n, "need_tie"))
-        word, p_word = words.choose(self.policy, self.values, rows, need, self.seed, sessions, n)
+        at = self._select(rows)
+        n = self.iteration[at] + 1
+        stimulus = self.perceiver.stimulus()[at]
+        ticks, levels, m = self._wait_for_need(at, rows, stimulus)
+        self.levels[at] = levels
+        self.clock[at] += ticks
+        need = motivation.strongest_need(m, lambda tied: self.streams.uniform("need_tie", rows[tied], n[tied]))
+        word, p_word = words.choose(self.policy, self.values, rows, need, self.streams, n)
         known = self.values.wins[rows, need, word] > 0
-        self.pending_need[rows] = need
-        self.pending_word[rows] = word
+        self.pending_need[at] = need
+        self.pending_word[at] = word
         return Prompt(n, need, ticks, levels, m, word, p_word, known)
 
-    def _wait_for_need(self, rows, stimulus):
+    def _wait_for_need(self, at, rows, stimulus):
         spec = self.study.motivation
-        levels = self.levels[rows]
+        levels = self.levels[at]
         if spec.noise == 0.0:
-            ticks = motivation.ticks_to_threshold(levels, stimulus, self.decay, spec.threshold, spec.max_ticks)
-            return ticks, motivation.decayed(levels, ticks, self.decay)
-        return motivation.noisy_ticks(levels, stimulus, self.decay, spec.threshold, spec.noise,
-                                      spec.max_ticks, self.seed, self.sessions[rows], self.clock[rows])
+            return motivation.wait_for_need(levels, stimulus, self.decay, spec.threshold, spec.max_ticks)
+        ticks, levels = motivation.noisy_ticks(levels, stimulus, self.decay, spec.threshold, spec.noise,
+                                               spec.max_ticks, self.seed, self.sessions[rows], self.clock[at])
+        return ticks, levels, motivation.motivation(levels, stimulus)
 
     def receive(self, rows: np.ndarray, objects: np.ndarray, views=None) -> Reaction:
         """The caregiver gave ``objects``: perceive, consume, learn, react, maybe end."""
-        sessions = self.sessions[rows]
-        n = self.iteration[rows] + 1
-        need, word = self.pending_need[rows], self.pending_word[rows]
+        at = self._select(rows)
+        n = self.iteration[at] + 1
+        need, word = self.pending_need[at].copy(), self.pending_word[at].copy()  # a view when at is a slice
         response = self.response[objects]
         predicted = self.perceiver.observe(rows, objects, views, response)
         satisfied = self.affordance[objects]
         reward = np.where(satisfied == need, 1, -1)
         words.update(self.values, rows, need, word, reward, self.policy.alpha)
-        self.levels[rows] = motivation.consume(self.levels[rows], response)
+        self.levels[at] = motivation.consume(self.levels[at], response)
         self.fulfilled[rows, need] += reward > 0
         self.reward_sums[rows, n] = self.reward_sums[rows, n - 1] + reward
-        self.iteration[rows] = n
-        self.pending_need[rows] = -1
-        self.pending_word[rows] = -1
+        self.iteration[at] = n
+        self.pending_need[at] = -1
+        self.pending_word[at] = -1
         mar = mar_at(self.reward_sums, rows, n, self.study.end.window)
-        expression = feedback.expressions(reward, need, self.differential, self.dot_table, self.seed, sessions, n)
+        expression = feedback.expressions(reward, need, self.differential, self.dot_table, self.streams, rows, n)
         reason = self._end_reason(rows, n, mar)
-        self.end_reason[rows] = reason
+        self.end_reason[at] = reason
         return Reaction(n, reward, expression, satisfied, predicted, mar, reason)
 
     def _end_reason(self, rows, n, mar) -> np.ndarray:
