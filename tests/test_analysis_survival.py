@@ -122,3 +122,9 @@ def test_logrank_with_every_session_censored_is_undefined_with_a_warning():
     result = survival.logrank(*CASES["all_censored"], *CASES["all_censored"])
     assert math.isnan(result.statistic) and math.isnan(result.p_value)
     assert any("no session converged" in note for note in result.warnings)
+
+
+def test_logrank_with_an_empty_group_names_it():
+    result = survival.logrank(*CASES["censored_mix"], [], [], names=("dot", "nondot"))
+    assert math.isnan(result.statistic)
+    assert result.warnings[0] == "log-rank test undefined: group 'nondot' has no sessions"

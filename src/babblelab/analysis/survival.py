@@ -139,16 +139,18 @@ def logrank(times_a, events_a, times_b, events_b, names: tuple[str, str] = ("a",
         if risk > 1:
             variance += dead * (risk_a / risk) * (risk_b / risk) * (risk - dead) / (risk - 1)
     total_events = int(events_a.sum() + events_b.sum())
-    notes = []
+    notes = [f"log-rank test undefined: group {label!r} has no sessions"
+             for label, size in zip(names, (len(times_a), len(times_b))) if size == 0]
     if variance > 0:
         statistic = (observed_a - expected_a) ** 2 / variance
         p_value = float(sps.chi2.sf(statistic, 1))
     else:
         statistic = p_value = math.nan
-        notes.append("log-rank test undefined: no session converged in either group"
-                     if total_events == 0 else "log-rank test undefined: the groups give no variance")
+        if not notes:
+            notes.append("log-rank test undefined: no session converged in either group"
+                         if total_events == 0 else "log-rank test undefined: the groups give no variance")
     for label, size in zip(names, (len(times_a), len(times_b))):
-        if size < 10:
+        if 0 < size < 10:
             notes.append(f"group {label!r} has only {size} sessions: the log-rank p value is unreliable")
     return LogRank(
         statistic=float(statistic),
