@@ -139,3 +139,33 @@ def test_all_simulated_data_is_analysed_and_flagged(tmp_path):
     assert selected.simulated and len(selected.sessions) == 6
     with pytest.raises(UserError, match="no sessions are left"):
         load.select_sessions(load.load_source(str(folder)), include_simulated=False)
+
+
+def test_a_pilot_subfolder_is_read_and_its_sessions_are_pilot(tmp_path):
+    # `babblelab export --include-pilot` puts pilot sessions in DIR/pilot/ (same schema)
+    folder = copy_fixture(tmp_path)
+    pilot = folder / "pilot"
+    pilot.mkdir()
+    for name in ("trials.csv", "sessions.csv", "questionnaires.csv"):
+        with (folder / name).open(newline="") as handle:
+            table = list(csv.DictReader(handle))
+        keep = [r for r in table if r["session"] == "s-p1"]
+        with (pilot / name).open("w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=list(table[0]))
+            writer.writeheader()
+            writer.writerows({**r, "session": "s-p2", "pilot": "false"} for r in keep)
+    data = load.load_source(str(folder))
+    assert bool(data.sessions.set_index("session").loc["s-p2", "pilot"]) is True
+    assert "s-p2" not in set(load.select_sessions(data).sessions["session"])
+    with_pilot = load.select_sessions(data, include_pilot=True)
+    assert {"s-p1", "s-p2"} <= set(with_pilot.sessions["session"])
+    assert (with_pilot.trials["session"] == "s-p2").sum() == 5
+
+
+def test_a_session_listed_twice_is_refused(tmp_path):
+    folder = copy_fixture(tmp_path)
+    with (folder / "sessions.csv").open() as handle:
+        lines = handle.read().splitlines()
+    (folder / "sessions.csv").write_text("\n".join(lines + [lines[1]]) + "\n")
+    with pytest.raises(UserError, match="session 's-d1' appears more than once"):
+        load.load_source(str(folder))

@@ -102,17 +102,26 @@ def load_source(source: str, study: str | None = None) -> StudyData:
     return load_folder(Path(source), study)
 
 
+PILOT_FOLDER = "pilot"  # `babblelab export --include-pilot` writes pilot sessions to DIR/pilot/
+
+
 def load_folder(folder: Path, study: str | None = None) -> StudyData:
-    """Read trials.csv, sessions.csv and (optional) questionnaires.csv from an export folder."""
+    """Read trials.csv, sessions.csv and (optional) questionnaires.csv from an export folder,
+    plus its ``pilot/`` subfolder when there is one (those sessions are marked pilot)."""
     if not folder.is_dir():
         raise UserError(f"export folder not found: {folder}")
-    sessions = _read_table(folder, "sessions.csv", SESSION_COLUMNS)
-    trials = _read_table(folder, "trials.csv", TRIAL_COLUMNS)
+    sessions, trials, questionnaires, answered = _read_tables(folder)
     notes = []
-    if (folder / "questionnaires.csv").is_file():
-        questionnaires = _read_table(folder, "questionnaires.csv", QUESTIONNAIRE_COLUMNS)
-    else:
-        questionnaires = _typed(pd.DataFrame(columns=list(QUESTIONNAIRE_COLUMNS), dtype=str), "questionnaires.csv")
+    if (folder / PILOT_FOLDER / "sessions.csv").is_file():
+        pilot_tables = _read_tables(folder / PILOT_FOLDER)
+        for table in pilot_tables[:3]:
+            table["pilot"] = True
+        sessions, trials, questionnaires = (
+            pd.concat([main, pilot], ignore_index=True) for main, pilot in zip((sessions, trials, questionnaires),
+                                                                             pilot_tables[:3])
+        )
+        answered = answered or pilot_tables[3]
+    if not answered:
         notes.append("no questionnaires.csv in the export: Fig. 4 and Table 1 are empty")
     chosen = _choose_study(sessions, study, folder)
     data = StudyData(
@@ -124,6 +133,18 @@ def load_folder(folder: Path, study: str | None = None) -> StudyData:
         notes=tuple(notes),
     )
     return _check_links(data)
+
+
+def _read_tables(folder: Path) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame, bool]:
+    """(sessions, trials, questionnaires, whether questionnaires.csv exists) of one folder."""
+    sessions = _read_table(folder, "sessions.csv", SESSION_COLUMNS)
+    trials = _read_table(folder, "trials.csv", TRIAL_COLUMNS)
+    answered = (folder / "questionnaires.csv").is_file()
+    if answered:
+        questionnaires = _read_table(folder, "questionnaires.csv", QUESTIONNAIRE_COLUMNS)
+    else:
+        questionnaires = _typed(pd.DataFrame(columns=list(QUESTIONNAIRE_COLUMNS), dtype=str), "questionnaires.csv")
+    return sessions, trials, questionnaires, answered
 
 
 def _of_study(table: pd.DataFrame, study: str) -> pd.DataFrame:
@@ -201,6 +222,9 @@ def _flags(column: pd.Series, name: str, label: str) -> pd.Series:
 
 
 def _check_links(data: StudyData) -> StudyData:
+    repeated = data.sessions["session"][data.sessions["session"].duplicated()]
+    if not repeated.empty:
+        raise UserError(f"session {repeated.iloc[0]!r} appears more than once in sessions.csv")
     known = set(data.sessions["session"])
     orphans = sorted(set(data.trials["session"]) - known)
     notes = list(data.notes)
