@@ -93,6 +93,7 @@ export class Stage {
   }
 
   start(): void {
+    if (this.resizeObserver) return; // already running
     this.fitToCanvas();
     this.resizeObserver = new ResizeObserver(() => this.fitToCanvas());
     this.resizeObserver.observe(this.canvas);
