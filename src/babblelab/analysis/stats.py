@@ -55,7 +55,7 @@ class GroupComparison:
     n: tuple[int, int]
     method: str
     warnings: tuple[str, ...] = ()
-    details: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
+    details: Mapping[str, float | int | bool] = field(default_factory=lambda: MappingProxyType({}))
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "details", MappingProxyType(dict(self.details)))
