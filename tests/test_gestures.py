@@ -123,3 +123,16 @@ def test_missing_expression_file_is_reported(tmp_path):
     (tmp_path / "sad.json").write_text((GESTURE_DIR / "sad.json").read_text())
     with pytest.raises(GestureError, match="happy_arms"):
         load_gestures(tmp_path)
+
+
+def test_sampling_for_a_physical_body_covers_the_whole_gesture(gestures):
+    from babblelab.bodies.gestures import sample_poses
+
+    nod = gestures["head_nod"]
+    samples = sample_poses(nod, rate_hz=8)  # 1.6 s at 8 Hz: t = 0, 0.125, ..., 1.5, then 1.6
+    times = [t for t, _ in samples]
+    assert times[0] == 0.0 and times[-1] == nod.duration and len(samples) == 14
+    assert all(b > a for a, b in zip(times, times[1:]))
+    assert samples[1][1]["neck_pitch"] == pytest.approx(10.0)
+    with pytest.raises(ValueError):
+        sample_poses(nod, rate_hz=0)

@@ -223,3 +223,15 @@ def pose_at(gesture: Gesture, t: float) -> dict[str, float]:
     f = (t - times[i]) / span
     a, b = poses[i], poses[i + 1]
     return {joint: a[joint] + (b[joint] - a[joint]) * f for joint in a}
+
+
+def sample_poses(gesture: Gesture, rate_hz: float = 50.0) -> list[tuple[float, dict[str, float]]]:
+    """The gesture as evenly spaced (t, pose) pairs, ending exactly at its duration.
+
+    A physical body streams these as goal positions; the browser samples per frame.
+    """
+    if rate_hz <= 0:
+        raise ValueError("rate_hz must be positive")
+    steps = max(1, math.ceil(gesture.duration * rate_hz))
+    times = [min(gesture.duration, i / rate_hz) for i in range(steps)] + [gesture.duration]
+    return [(t, pose_at(gesture, t)) for t in times]
