@@ -30,11 +30,13 @@ class SomParams:
     pretrain_views: int = 48
     """Rendered views in the robot's visual development (half generic scenes, half study objects)."""
     pretrain_epochs: int = 6
-    batch_size: int = 32
+    batch_size: int = 16
     lr_start: float = 0.5
-    lr_end: float = 0.01
-    sigma_start: float = 3.0
-    sigma_end: float = 0.5
+    lr_end: float = 0.05
+    sigma_start: float = 1.5
+    sigma_end: float = 0.1
+    """The radius ends far below one unit, so the finished map quantises like k-means (low
+    error, distinct prototypes) while its start still orders the grid topologically."""
     online_lr: float = 0.05
     """Online adaptation rate at the first observation of a session; it halves every
     ``online_half_life`` observations, as does the online radius."""

@@ -1,0 +1,80 @@
+"""The SiftPerceiver as the engine calls it: real renders, real SIFT, the real default study."""
+
+import numpy as np
+
+from babblelab.images.render import rendered_view
+from babblelab.mind.perception.features import sift_descriptors
+from babblelab.mind.perception.sift import SiftPerceiver
+from babblelab.study.config import default_study
+
+STUDY = default_study()
+NEEDS = list(STUDY.needs)
+
+
+def ris_for(object_index: int) -> np.ndarray:
+    """The homeostatic change an object causes: +1 on the need it satisfies."""
+    ris = np.zeros(len(NEEDS))
+    ris[NEEDS.index(STUDY.objects[object_index].satisfies)] = 1.0
+    return ris
+
+
+def hand_over(robot: SiftPerceiver, rows, objects, seed_base: int) -> np.ndarray:
+    views = [rendered_view(STUDY.objects[o].id, seed_base + i) for i, o in enumerate(objects)]
+    return robot.observe(np.asarray(rows), np.asarray(objects), views, np.stack([ris_for(o) for o in objects]))
+
+
+def test_blank_frame_gives_no_descriptors_and_teaches_nothing():
+    blank = np.full((256, 256, 3), 128, np.uint8)
+    assert sift_descriptors(blank).shape == (0, 128)
+    robot = SiftPerceiver(STUDY, np.array([0]), seed=1)
+    before = robot.state_digest()
+    predicted = robot.observe(np.array([0, 0]), np.array([0, 1]), [blank, None], np.stack([ris_for(0), ris_for(1)]))
+    assert predicted.tolist() == [-1, -1]
+    assert robot.state_digest() == before
+
+
+def test_replaying_the_same_observations_rebuilds_identical_state():
+    first, replay = (SiftPerceiver(STUDY, np.array([3, 4]), seed=9) for _ in range(2))
+    assert first.state_digest() == replay.state_digest()
+    for robot in (first, replay):
+        hand_over(robot, [0, 1, 0], [0, 2, 1], seed_base=100)
+        hand_over(robot, [1], [0], seed_base=200)
+    assert first.state_digest() == replay.state_digest()
+    different = SiftPerceiver(STUDY, np.array([3, 4]), seed=9)
+    hand_over(different, [0, 1, 0], [1, 2, 0], seed_base=100)  # another order of objects
+    assert different.state_digest() != first.state_digest()
+
+
+def test_sessions_learn_independently():
+    pair = SiftPerceiver(STUDY, np.array([5, 6]), seed=2)
+    alone = SiftPerceiver(STUDY, np.array([5]), seed=2)
+    untouched = pair.state()["weights"][1].copy()
+    hand_over(pair, [0, 0], [0, 1], seed_base=300)
+    hand_over(alone, [0, 0], [0, 1], seed_base=300)
+    assert np.array_equal(pair.state()["weights"][0], alone.state()["weights"][0])
+    assert np.array_equal(pair.state()["codebooks"][0], alone.state()["codebooks"][0])
+    assert np.array_equal(pair.state()["weights"][1], untouched)
+
+
+def test_learning_raises_stimulus_and_predicts_the_need():
+    robot = SiftPerceiver(STUDY, np.array([0]), seed=4)
+    before = robot.stimulus()
+    assert before.shape == (1, len(NEEDS))
+    objects = [k % 3 for k in range(24)]
+    hand_over(robot, [0] * len(objects), objects, seed_base=1000)
+    after = robot.stimulus()
+    assert np.all((after >= 0) & (after <= 1))
+    assert after.sum() > before.sum() + 0.5  # the table's three objects now promise their needs
+    predicted = robot.classify(np.zeros(6, np.int64), [rendered_view(STUDY.objects[k % 3].id, 5000 + k)
+                                                        for k in range(6)])
+    truth = [NEEDS.index(STUDY.objects[k % 3].satisfies) for k in range(6)]
+    assert np.mean(predicted == np.array(truth)) >= 0.5
+
+
+def test_snapshot_round_trip_restores_the_digest():
+    robot = SiftPerceiver(STUDY, np.array([1]), seed=3)
+    hand_over(robot, [0, 0], [2, 0], seed_base=40)
+    restored = SiftPerceiver(STUDY, np.array([1]), seed=3)
+    restored.load_state(robot.state())
+    assert restored.state_digest() == robot.state_digest()
+    assert np.allclose(restored.stimulus(), robot.stimulus())
