@@ -60,3 +60,39 @@ def test_summary_has_the_promised_keys():
     assert result["simulated"] is True and result["perception"] == "symbolic"
     assert result["sessions"] == 100
     assert result["iterations_per_second"] == pytest.approx(result["iterations"] / result["seconds"], rel=0.01)
+
+
+def test_median_convergence_is_null_when_fewer_than_half_converge():
+    result = summary(simulate(default_study(), "random", ["dot"], 400, seed=2))
+    condition = result["conditions"]["dot"]
+    assert condition["converged_fraction"] < 0.5
+    assert condition["median_convergence_time"] is None
+
+
+def test_median_convergence_is_the_kaplan_meier_median():
+    result = summary(simulate(default_study(), "oracle", ["dot"], 100, seed=2))
+    # the oracle is always right, so MAR first reaches 0.9 at n = m = 5
+    assert result["conditions"]["dot"]["median_convergence_time"] == 5
+
+
+def test_out_writes_the_export_schema_flagged_simulated(tmp_path):
+    import csv
+    import subprocess
+    import sys
+
+    from babblelab.export import SESSION_COLUMNS, TRIAL_COLUMNS
+
+    out = tmp_path / "sim"
+    subprocess.run([sys.executable, "-m", "babblelab", "simulate", "--sessions", "20", "--caregiver", "exclusion",
+                    "--out", str(out), "--no-progress"], check=True, capture_output=True, timeout=120)
+    with (out / "trials.csv").open() as file:
+        trials = list(csv.DictReader(file))
+    with (out / "sessions.csv").open() as file:
+        sessions = list(csv.DictReader(file))
+    assert tuple(trials[0]) == TRIAL_COLUMNS and tuple(sessions[0]) == SESSION_COLUMNS
+    assert len(sessions) == 40 and {s["simulated"] for s in sessions} == {"true"}
+    assert sum(int(s["iterations"]) for s in sessions) == len(trials)
+    assert {t["perception"] for t in trials} == {"symbolic"}
+    censored = [s for s in sessions if s["censored"] == "true"]
+    assert all(s["convergence_time"] == "" for s in censored)
+    assert (out / "mar.png").stat().st_size > 1000

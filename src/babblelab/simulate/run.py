@@ -73,6 +73,7 @@ def _session_metrics(batches) -> dict[str, np.ndarray]:
         "human_accuracy": np.array([s.human_accuracy for s in rows]),
         "converged": np.array([s.converged for s in rows]),
         "convergence_time": np.array([s.convergence_time or np.inf for s in rows], dtype=float),
+        "iterations": np.array([s.iterations for s in rows], dtype=float),
     }
 
 
@@ -88,12 +89,15 @@ def mar_curve(batches) -> dict[str, list]:
             "sd": [None if np.isnan(v) else float(v) for v in sd[keep]], "n_running": running[keep].tolist()}
 
 
-def _median_time(times: np.ndarray) -> float | None:
-    """Median convergence time with censored sessions as +inf; None when < half converged."""
-    finite = np.isfinite(times)
-    if finite.sum() * 2 < len(times):
-        return None
-    return float(np.median(times))
+def _median_time(metrics: dict) -> float | None:
+    """Kaplan–Meier median convergence time (censored sessions kept at their last iteration);
+    None when fewer than half the sessions converged, so the median is not reached."""
+    from babblelab.analysis.survival import kaplan_meier
+
+    converged = metrics["converged"]
+    times = np.where(converged, metrics["convergence_time"], metrics["iterations"])
+    median = kaplan_meier(times, converged).median
+    return float(median) if np.isfinite(median) else None
 
 
 def condition_summary(study, batches) -> dict:
@@ -106,7 +110,7 @@ def condition_summary(study, batches) -> dict:
         "mean_reward": float(metrics["mean_reward"].mean()),
         "mean_mar_by_iteration": mar_curve(batches)["mean"],
         "converged_fraction": float(metrics["converged"].mean()),
-        "median_convergence_time": _median_time(metrics["convergence_time"]),
+        "median_convergence_time": _median_time(metrics),
         "terminal_accuracy": float(metrics["terminal_accuracy"].mean()),
         "human_accuracy": float(np.nanmean(metrics["human_accuracy"])) if np.isfinite(metrics["human_accuracy"]).any() else None,
     }
