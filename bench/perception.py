@@ -18,15 +18,21 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 
-import cv2
-import numpy as np
+# One core: BLAS reads this when numpy loads, so it must be set before the imports below.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
 
 from babblelab.images.render import OBJECT_IDS, rendered_view
-from babblelab.mind.perception.evaluate import _ClassStudy, _Object, evaluate_rendered
+from babblelab.mind.perception.evaluate import evaluate_rendered
 from babblelab.mind.perception.features import sift_descriptors, to_gray
 from babblelab.mind.perception.sift import PerceptionParams, SiftPerceiver, derive_seed
+from babblelab.study.config import default_study
 
 TRAINING_SIZES = (1, 3, 5, 10)
 
@@ -37,25 +43,29 @@ def _stats(ms: list[float]) -> dict:
 
 def latency(n_images: int, seed: int, params: PerceptionParams) -> dict:
     views = [rendered_view(OBJECT_IDS[k % 3], derive_seed(seed, 0xBE7C, k)) for k in range(n_images)]
-    study = _ClassStudy(needs=list(OBJECT_IDS), objects=[_Object(o, o) for o in OBJECT_IDS])
+    study = default_study()  # cookie→hunger, drink→thirst, teddy→curiosity: object k is need k
     robot = SiftPerceiver(study, np.array([0]), seed, params)  # pre-training happens here, untimed
     baseline_sift = cv2.SIFT_create()
-    timings: dict[str, list[float]] = {"baseline_sift_default": [], "sift_configured": [], "pipeline": []}
+    steps = {
+        "baseline_sift_default": lambda k, view: baseline_sift.detectAndCompute(to_gray(view, 256), None),
+        "sift_configured": lambda k, view: sift_descriptors(view, params.sift),
+        "pipeline": lambda k, view: robot.observe(np.array([0]), np.array([k % 3]), [view], np.eye(3)[k % 3][None]),
+    }
+    timings: dict[str, list[float]] = {name: [] for name in steps}
+    cpu: dict[str, list[float]] = {name: [] for name in steps}
     for k, view in enumerate(views):
-        start = time.perf_counter()
-        baseline_sift.detectAndCompute(to_gray(view, 256), None)
-        timings["baseline_sift_default"].append((time.perf_counter() - start) * 1000)
-        start = time.perf_counter()
-        sift_descriptors(view, params.sift)
-        timings["sift_configured"].append((time.perf_counter() - start) * 1000)
-        start = time.perf_counter()
-        robot.observe(np.array([0]), np.array([k % 3]), [view], np.eye(3)[k % 3][None])
-        timings["pipeline"].append((time.perf_counter() - start) * 1000)
-    result = {name: _stats(ms) for name, ms in timings.items()}
+        for name, step in steps.items():
+            wall, own = time.perf_counter(), time.thread_time()
+            step(k, view)
+            timings[name].append((time.perf_counter() - wall) * 1000)
+            cpu[name].append((time.thread_time() - own) * 1000)
+    result = {name: {**_stats(ms), "cpu": _stats(cpu[name])} for name, ms in timings.items()}
     result["ratio_pipeline_to_baseline_median"] = (
         result["pipeline"]["median"] / result["baseline_sift_default"]["median"])
     result["ratio_pipeline_to_configured_sift_median"] = (
         result["pipeline"]["median"] / result["sift_configured"]["median"])
+    result["note"] = ("median/p95: wall-clock ms; cpu: this thread's CPU ms (robust to other load). "
+                      "OpenCV and BLAS limited to one thread.")
     result["images"] = n_images
     return result
 

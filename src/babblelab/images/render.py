@@ -223,13 +223,14 @@ def _add_fur(rng: np.random.Generator, sprite: np.ndarray, mask: np.ndarray) -> 
     sprite[:] = np.clip(sprite * texture[..., None], 0, 255).astype(np.uint8)
     ys, xs = np.nonzero(mask > 230)
     # Plush fur lies roughly downward, in tufts of darker and lighter hairs.
-    for i in rng.choice(len(ys), size=min(len(ys), 400), replace=False):
-        a = math.pi / 2 + rng.uniform(-0.6, 0.6)
-        p = (int(xs[i]), int(ys[i]))
-        q = _pt(xs[i] + 6 * math.cos(a), ys[i] + 6 * math.sin(a))
-        tone = 0.65 if rng.random() < 0.5 else 1.25
-        colour = tuple(int(min(255, v * tone)) for v in sprite[ys[i], xs[i]])
-        cv2.line(sprite, p, q, colour, 1, cv2.LINE_AA)
+    chosen = rng.choice(len(ys), size=min(len(ys), 400), replace=False)
+    angles = math.pi / 2 + rng.uniform(-0.6, 0.6, len(chosen))
+    tones = np.where(rng.random(len(chosen)) < 0.5, 0.65, 1.25)
+    colours = np.minimum(255, sprite[ys[chosen], xs[chosen]] * tones[:, None]).astype(int).tolist()
+    ends_x = np.round(xs[chosen] + 6 * np.cos(angles)).astype(int).tolist()
+    ends_y = np.round(ys[chosen] + 6 * np.sin(angles)).astype(int).tolist()
+    for x, y, ex, ey, colour in zip(xs[chosen].tolist(), ys[chosen].tolist(), ends_x, ends_y, colours):
+        cv2.line(sprite, (x, y), (ex, ey), colour, 1, cv2.LINE_AA)
 
 
 def _draw_generic(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -332,11 +333,13 @@ def _camera(rng: np.random.Generator, scene: np.ndarray) -> np.ndarray:
     light = ramp[None, :] * math.cos(direction) + ramp[:, None] * math.sin(direction)
     gain = rng.uniform(0.65, 1.2) * (1 + rng.uniform(0, 0.25) * light)
     cast = 1 + rng.uniform(-0.08, 0.08) * np.array([1, 0, -1], np.float32)
-    image = np.clip(scene * gain[..., None] * cast, 0, 1) ** rng.uniform(0.8, 1.25)
+    lit = np.clip(scene * (gain[..., None] * cast) * 255 + 0.5, 0, 255).astype(np.uint8)
+    gamma = np.clip((np.arange(256) / 255.0) ** rng.uniform(0.8, 1.25) * 255 + 0.5, 0, 255).astype(np.uint8)
+    image = cv2.LUT(lit, gamma)  # a lookup table: the same curve as a per-pixel power, far cheaper
     if rng.random() < 0.6:
         image = cv2.GaussianBlur(image, (0, 0), rng.uniform(0.4, 1.6))
-    image = image + rng.normal(0, rng.uniform(0.0, 0.025), image.shape).astype(np.float32)
-    return np.clip(image * 255 + 0.5, 0, 255).astype(np.uint8)
+    noise = rng.standard_normal(image.shape, dtype=np.float32) * (255 * rng.uniform(0.0, 0.025))
+    return np.clip(image + noise + 0.5, 0, 255).astype(np.uint8)
 
 
 def _scene(object_id: str, seed: int, draw: Callable[[np.random.Generator], tuple[np.ndarray, np.ndarray]],

@@ -72,7 +72,9 @@ def neighbourhood(rows: int, cols: int, sigma: float) -> np.ndarray:
 def best_matching_units(codebook: np.ndarray, descriptors: np.ndarray) -> np.ndarray:
     """Index of the nearest unit (Euclidean) for every descriptor row."""
     # ||x − m||² = ||x||² − 2x·m + ||m||²; ||x||² does not change the argmin.
-    scores = descriptors @ codebook.T * -2.0 + (codebook * codebook).sum(axis=1)
+    # einsum, not @: these products are small, and BLAS would spread them over threads (slow on
+    # a busy machine) with results that can depend on the thread count (bad for replay).
+    scores = np.einsum("nd,kd->nk", descriptors, codebook) * -2.0 + np.einsum("kd,kd->k", codebook, codebook)
     return np.argmin(scores, axis=1)
 
 
@@ -93,7 +95,7 @@ def som_step(codebook: np.ndarray, descriptors: np.ndarray, learning_rate: float
     if len(descriptors) == 0:
         return codebook
     h = neighbourhood(rows, cols, sigma)[:, best_matching_units(codebook, descriptors)]
-    pull = h @ descriptors - h.sum(axis=1, keepdims=True) * codebook
+    pull = np.einsum("kn,nd->kd", h, descriptors) - h.sum(axis=1, keepdims=True) * codebook
     return (codebook + (learning_rate / len(descriptors)) * pull).astype(codebook.dtype)
 
 
