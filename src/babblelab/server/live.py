@@ -12,7 +12,6 @@ roll back, reload from the log, and answer from it.
 from __future__ import annotations
 
 import base64
-import contextlib
 import binascii
 import hashlib
 import logging
@@ -30,6 +29,7 @@ from sqlalchemy.orm import Session as DBSession
 from babblelab.session import Event, GiveError, QuestionnaireError, Session, SessionOver, StaleIteration
 from babblelab.store import repo
 from babblelab.store.db import read_only_factory, session_factory
+from babblelab.store.writer import writer_for
 from babblelab.store.models import SessionRow, StudyRow, utcnow
 from babblelab.study import Study, parse_study
 from babblelab.study.config import LIKERT_ITEMS
@@ -113,11 +113,8 @@ class LiveService:
         self.cache = SessionCache(cache_size)
         self._studies: dict[int, Study] = {}
         self._studies_lock = threading.Lock()
-        # SQLite has one writer at a time and makes waiting writers poll (sleeps of up to
-        # 100 ms in its busy handler), which wrecks tail latency under load. Queueing this
-        # process's writers on a lock first means at most one of them polls. PostgreSQL
-        # lets writers of different sessions commit in parallel, so it needs no lock.
-        self._writer = threading.Lock() if engine.dialect.name == "sqlite" else contextlib.nullcontext()
+        # Every write goes through one writer: group commit on SQLite, direct on PostgreSQL.
+        self.writer = writer_for(engine)
 
     # Studies ----------------------------------------------------------------------------------
 
@@ -131,32 +128,36 @@ class LiveService:
                 self._studies[row.id] = study
         return study
 
+    def _study_by_id(self, db: DBSession, study_id: int) -> Study:
+        with self._studies_lock:
+            study = self._studies.get(study_id)
+        return study if study is not None else self.study_of(repo.study_by_id(db, study_id))
+
     # Operations -------------------------------------------------------------------------------
 
     def join(self, slug: str, pilot: bool, invite: str | None) -> JoinResponse:
-        def attempt() -> tuple[JoinResponse, str, Session | None]:
-            with self._writer, self.write() as db, db.begin():
-                study_row = repo.study_by_slug(db, slug, for_update=True)
-                if study_row is None:
-                    raise ApiError(404, f"no study {slug!r}")
-                study = self.study_of(study_row)
-                if invite is not None:
-                    participant = repo.participant_by_invite(db, study_row, invite)
-                    if participant is None:
-                        raise ApiError(404, "unknown invite code for this study")
-                    unfinished = repo.unfinished_session(db, participant.id)
-                    if unfinished is not None:  # the personal link reopened: resume, with a fresh token
-                        token = repo.resume_token(db, unfinished)
-                        return JoinResponse(session_token=token, session_id=unfinished.id), unfinished.id, None
-                else:
-                    participant = repo.new_participant(db, study_row, pilot)
-                new = repo.open_session(db, study_row, study, participant)
-                engine = Session.start(study, condition=new.row.condition, seed=new.row.seed,
-                                       session_index=new.row.session_index)
-                repo.append_events(db, new.row.id, engine.events)
-                return JoinResponse(session_token=new.token, session_id=new.row.id), new.row.id, engine
+        def unit(db: DBSession) -> tuple[JoinResponse, str, Session | None]:
+            study_row = repo.study_by_slug(db, slug, for_update=True)
+            if study_row is None:
+                raise ApiError(404, f"no study {slug!r}")
+            study = self.study_of(study_row)
+            if invite is not None:
+                participant = repo.participant_by_invite(db, study_row, invite)
+                if participant is None:
+                    raise ApiError(404, "unknown invite code for this study")
+                unfinished = repo.unfinished_session(db, participant.id)
+                if unfinished is not None:  # the personal link reopened: resume, with a fresh token
+                    token = repo.resume_token(db, unfinished)
+                    return JoinResponse(session_token=token, session_id=unfinished.id), unfinished.id, None
+            else:
+                participant = repo.new_participant(db, study_row, pilot)
+            new = repo.open_session(db, study_row, study, participant)
+            engine = Session.start(study, condition=new.row.condition, seed=new.row.seed,
+                                   session_index=new.row.session_index)
+            repo.append_events(db, new.row.id, engine.events)
+            return JoinResponse(session_token=new.token, session_id=new.row.id), new.row.id, engine
 
-        reply, session_id, engine = self._retry(attempt)
+        reply, session_id, engine = self._retry(lambda: self.writer.run(unit))
         if engine is not None:
             self.cache.put(session_id, engine)
         return reply
@@ -229,18 +230,22 @@ class LiveService:
         if not token:
             raise ApiError(401, "missing session token (Authorization: Bearer <token>)")
 
+        def unit(db: DBSession) -> tuple[T, str, Session]:
+            found = repo.session_with_last_seq(db, token, for_update=write)
+            if found is None:
+                raise ApiError(401, "unknown session token")
+            row, last_seq = found
+            study = self._study_by_id(db, row.study_id)
+            engine = self._load(db, row, study, last_seq)
+            # If op or the commit fails, the engine object may be ahead of the database,
+            # so it is simply not put back: the next request replays the log.
+            return op(Context(db, row, study, engine)), row.id, engine
+
         def attempt() -> tuple[T, str, Session]:
-            factory = self.write if write else self.read
-            with self._writer if write else contextlib.nullcontext(), factory() as db, db.begin():
-                row = repo.session_by_token(db, token, for_update=write)
-                if row is None:
-                    raise ApiError(401, "unknown session token")
-                study = self.study_of(repo.study_by_id(db, row.study_id))
-                engine = self._load(db, row, study)
-                # If op or the commit fails, the engine object may be ahead of the database,
-                # so it is simply not put back: the next request replays the log.
-                result = op(Context(db, row, study, engine))
-            return result, row.id, engine
+            if write:
+                return self.writer.run(unit)
+            with self.read() as db, db.begin():
+                return unit(db)
 
         result, session_id, engine = self._retry(attempt)
         # The pictures are in the images table now; keeping them in the cached engine
@@ -263,11 +268,10 @@ class LiveService:
                 log.warning("transient database error, retrying: %s", error.orig)
         raise ApiError(409, "the session changed concurrently too many times; fetch the state and retry")
 
-    def _load(self, db: DBSession, row: SessionRow, study: Study) -> Session:
+    def _load(self, db: DBSession, row: SessionRow, study: Study, last_seq: int) -> Session:
         """The cached engine if it holds exactly the stored log, else a replay of the log."""
         cached = self.cache.take(row.id)
-        stored = repo.last_seq(db, row.id) + 1
-        if cached is not None and len(cached.events) == stored:
+        if cached is not None and len(cached.events) == last_seq + 1:
             return cached
         rows = repo.events_of(db, row.id)
         events = [Event(seq=e.seq, type=e.type, data=e.data) for e in rows]
@@ -340,10 +344,11 @@ class LiveService:
 
 def outcome_reply(events: list[Event], iteration: int) -> GiveResponse | None:
     """The reply to a give for ``iteration``, rebuilt from the log (None if not answered)."""
-    outcome = next((e for e in events if e.type == "outcome" and e.data.get("iteration") == iteration), None)
+    # Searched from the end: the outcome asked for is nearly always the latest one.
+    outcome = next((e for e in reversed(events) if e.type == "outcome" and e.data.get("iteration") == iteration), None)
     if outcome is None:
         return None
-    after = [e for e in events if e.seq > outcome.seq]
+    after = events[outcome.seq + 1:]
     babbled = next((e for e in after if e.type == "babbled" and e.data.get("iteration") == iteration + 1), None)
     ended = babbled is None and any(e.type == "session_ended" for e in after)
     next_prompt = None

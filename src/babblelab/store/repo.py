@@ -16,7 +16,7 @@ from typing import Any
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
-from sqlalchemy import func, select
+from sqlalchemy import func, insert, select
 from sqlalchemy.dialects.postgresql import insert as pg_insert
 from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from sqlalchemy.orm import Session as DBSession
@@ -209,13 +209,24 @@ def events_of(db: DBSession, session_id: str) -> list[EventRow]:
     return list(db.scalars(select(EventRow).where(EventRow.session_id == session_id).order_by(EventRow.seq)))
 
 
-def append_events(db: DBSession, session_id: str, events: Iterable[Any], at: datetime | None = None) -> list[EventRow]:
-    """Insert engine events; a clash on (session_id, seq) raises IntegrityError at flush."""
+def append_events(db: DBSession, session_id: str, events: Iterable[Any], at: datetime | None = None) -> None:
+    """Insert engine events (one executemany); a clash on (session_id, seq) raises IntegrityError."""
     at = at or utcnow()
-    rows = [EventRow(session_id=session_id, seq=e.seq, type=e.type, data=dict(e.data), at=at) for e in events]
-    db.add_all(rows)
-    db.flush()
-    return rows
+    rows = [{"session_id": session_id, "seq": e.seq, "type": e.type, "data": dict(e.data), "at": at} for e in events]
+    if rows:
+        db.execute(insert(EventRow), rows)
+
+
+def session_with_last_seq(db: DBSession, token: str, for_update: bool = False) -> tuple[SessionRow, int] | None:
+    """The token's session and its highest stored seq (-1 if none), in one round trip."""
+    last = select(func.max(EventRow.seq)).where(EventRow.session_id == SessionRow.id).scalar_subquery()
+    query = select(SessionRow, last).where(SessionRow.token_hash == hash_token(token))
+    if for_update:
+        query = query.with_for_update(of=SessionRow)
+    found = db.execute(query).first()
+    if found is None:
+        return None
+    return found[0], (-1 if found[1] is None else int(found[1]))
 
 
 def store_image(db: DBSession, sha256: str, data: bytes, media_type: str = "image/png") -> None:
@@ -231,7 +242,8 @@ def images_for(db: DBSession, events: Sequence[EventRow]) -> dict[str, bytes]:
     wanted.discard(None)
     if not wanted:
         return {}
-    return dict(db.execute(select(ImageRow.sha256, ImageRow.data).where(ImageRow.sha256.in_(wanted))).tuples())
+    rows = db.execute(select(ImageRow.sha256, ImageRow.data).where(ImageRow.sha256.in_(wanted)))
+    return {sha256: bytes(data) for sha256, data in rows}
 
 
 # Admins ----------------------------------------------------------------------------------------
