@@ -1,0 +1,116 @@
+"""``babblelab power``: simulated power and sample size for a DOT vs non-DOT study."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from babblelab.errors import UserError
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "power",
+        help="simulated power and sample size for a DOT vs non-DOT study",
+        description=(
+            "Monte Carlo power of a DOT vs non-DOT study: for each N per group, simulate --studies studies of "
+            "N DOT and N non-DOT sessions with a caregiver model and test each one (Welch's t and Mann-Whitney U "
+            "on per-session mean reward, terminal accuracy and human accuracy; log-rank on convergence time with "
+            "censoring). Power = share of studies with p < alpha. Results are SIMULATED. See docs/power.md."),
+    )
+    parser.add_argument("--config", metavar="FILE.toml", help="study config (default: the built-in demo study)")
+    parser.add_argument("--caregiver", default="atp",
+                        help="random, oracle, exclusion, associative, atp, path/file.py:Class or package.module:Class "
+                             "(default: atp)")
+    parser.add_argument("--caregiver-param", action="append", default=[], metavar="KEY=VALUE",
+                        help="a caregiver constructor parameter, e.g. forgetting=0.3 (repeatable)")
+    parser.add_argument("--policy", choices=("greedy", "epsilon_greedy", "softmax", "ucb1", "thompson"),
+                        help="the robot's word policy in both conditions (default: the study's)")
+    parser.add_argument("--max-iterations", type=int, help="override the end rule's max_iterations")
+    parser.add_argument("--perception", choices=("symbolic", "sift"),
+                        help="override the study's perceiver (sift is far slower)")
+    parser.add_argument("--dot", metavar="CONDITION",
+                        help="the DOT condition (default: the only DOT condition with a non-DOT twin of the same policy)")
+    parser.add_argument("--nondot", metavar="CONDITION", help="the non-DOT condition (default: as for --dot)")
+    parser.add_argument("--n", default="5:60:5", metavar="RANGE|LIST",
+                        help="N per group: START:STOP[:STEP] with STOP included, or a list such as 10,20,40 "
+                             "(default: 5:60:5)")
+    parser.add_argument("--studies", type=int, default=1000,
+                        help="simulated studies (Monte Carlo replications) per N (default: 1000)")
+    parser.add_argument("--alpha", type=float, default=0.05, help="two-sided significance level (default: 0.05)")
+    parser.add_argument("--target", type=float, default=0.8,
+                        help="power for the smallest-N answer (default: 0.8)")
+    parser.add_argument("--seed", type=int, default=0, help="master seed (default: 0)")
+    parser.add_argument("--workers", type=int,
+                        help="local worker processes (default: every core this process may use; 1 = in this process)")
+    parser.add_argument("--dask", metavar="ADDRESS",
+                        help="run the chunks on a Dask cluster, e.g. tcp://scheduler:8786 (instead of local processes)")
+    parser.add_argument("--bootstrap-resamples", type=int, default=0, metavar="B",
+                        help="also estimate the power of the BCa bootstrap interval of the difference with B resamples "
+                             "per study (slow; default 0 = left out, with the reason in the output)")
+    parser.add_argument("--out", metavar="DIR", help="write power.json, power.csv, power.png and power.svg here")
+    parser.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.set_defaults(handler=run)
+
+
+def _progress_bar(total: int, enabled: bool):
+    if not enabled or not sys.stderr.isatty():
+        return None, lambda: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, unit="study", desc="simulating studies", file=sys.stderr)
+    return bar.update, bar.close
+
+
+def run(args) -> int:
+    from babblelab.cli.simulate import load_config, parse_params
+    from babblelab.simulate.power import (PowerDesign, condition_pair, default_workers, parse_n_values, report,
+                                          simulate_power, write_outputs)
+
+    n_values = parse_n_values(args.n)
+    if args.workers is not None and args.workers < 1:
+        raise UserError("--workers must be at least 1")
+    study = load_config(args)
+    dot, nondot = condition_pair(study, args.dot, args.nondot)
+    design = PowerDesign(study, dot, nondot, args.caregiver, parse_params(args.caregiver_param), args.perception,
+                         args.seed, args.studies, args.bootstrap_resamples)
+    update, close = _progress_bar(args.studies * len(n_values), not args.no_progress)
+    try:
+        result = simulate_power(design, n_values, args.alpha, args.workers or default_workers(), args.dask,
+                                on_progress=update)
+    finally:
+        close()
+    output = report(result, args.target, inputs={"config": args.config})
+    if args.out:
+        write_outputs(output, args.out)
+    if args.json:
+        print(json.dumps(output))
+    else:
+        _print_table(output, args.out)
+    return 0
+
+
+def _print_table(output: dict, out) -> None:
+    inputs = output["inputs"]
+    print(f"SIMULATED power, study {inputs['study']} ({inputs['dot']} vs {inputs['nondot']}, policy {inputs['policy']}), "
+          f"caregiver {inputs['caregiver']}, {inputs['studies']} studies per N, alpha {inputs['alpha']:g}; "
+          f"{output['sessions']:,} sessions in {output['seconds']:.1f} s ({output['backend']})")
+    keys = [key.split(".") for key in output["tests"]]
+    print("     N  " + "  ".join(f"{_short(o, t):>11}" for o, t in keys))
+    for row in output["table"]:
+        cells = (f"{row['tests'][o][t]['power']:.3f}±{row['tests'][o][t]['mcse']:.3f}" for o, t in keys)
+        print(f"  {row['n']:>4}  " + "  ".join(f"{c:>11}" for c in cells))
+    print(f"  smallest N with power ≥ {inputs['target_power']:g}:")
+    for outcome, test in keys:
+        found = output["smallest_n"][outcome][test]
+        print(f"    {outcome}.{test}: {'not reached' if found is None else found}")
+    for name, reason in output["omitted"].items():
+        print(f"  {name}: {reason}")
+    if out:
+        print(f"  wrote {out}/power.json, power.csv, power.png, power.svg")
+
+
+def _short(outcome: str, test: str) -> str:
+    return {"mean_reward": "MR", "terminal_accuracy": "TA", "human_accuracy": "HA", "convergence": "conv"}[outcome] + \
+        "/" + {"welch_t": "t", "mann_whitney": "U", "bootstrap_diff": "boot", "logrank": "LR"}[test]

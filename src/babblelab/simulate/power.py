@@ -1,0 +1,621 @@
+"""Simulated power and sample size of a DOT vs non-DOT study, by Monte Carlo.
+
+For each N per group, ``studies`` independent studies are simulated: N DOT and N non-DOT
+sessions with a caregiver model, each participant a distinct session id. Each study is analysed
+with the tests of ``babblelab analyze`` (Welch's t and Mann–Whitney U on per-session mean reward,
+terminal accuracy and human accuracy; the log-rank test on convergence time, censored sessions
+kept). The power of a test at N is the share of studies whose p value is below alpha.
+
+Why vectorised tests: the reference functions in ``babblelab.analysis.stats`` / ``.survival``
+take one study at a time and also compute intervals that power does not need; here the p values
+of thousands of studies are computed in one pass over (studies, N) arrays. The tests in
+``tests/test_power.py`` check that they equal the reference functions (and SciPy) to 1e-9.
+
+Why every study has its own session ids: the simulator's randomness is counter-based per
+session, so distinct ids make participants independent, and a session's outcome does not depend
+on which chunk or worker ran it. The power table is therefore identical for any number of local
+workers or Dask workers.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+from scipy import stats as sps
+
+from babblelab.errors import UserError
+
+OUTCOMES = ("mean_reward", "terminal_accuracy", "human_accuracy")
+SAMPLE_TESTS = ("welch_t", "mann_whitney")
+CONVERGENCE = ("convergence", "logrank")
+BOOTSTRAP = "bootstrap_diff"
+SESSIONS_PER_BATCH = 8000  # sessions per condition in one chunk: long arrays, bounded memory
+SCHEMA = "babblelab.power/1"
+BOOTSTRAP_OMITTED = (
+    "left out of power by default: a BCa bootstrap interval per simulated study (9999 resamples, as "
+    "analyze uses) costs more than the simulation itself; pass --bootstrap-resamples B to include it "
+    "with B resamples (power = share of studies whose 95 % interval excludes 0)")
+
+
+# --------------------------------------------------------------------------- what to simulate
+@dataclass(frozen=True)
+class PowerDesign:
+    """Everything a chunk of simulated studies needs; small and picklable (sent to workers)."""
+
+    study: object
+    dot: str
+    nondot: str
+    caregiver: str
+    caregiver_params: dict = field(default_factory=dict)
+    perception: str | None = None
+    seed: int = 0
+    studies: int = 1000
+    bootstrap_resamples: int = 0
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """Studies ``first .. first + count − 1`` at N per group."""
+
+    n: int
+    first: int
+    count: int
+
+
+@dataclass
+class ChunkResult:
+    n: int
+    first: int
+    pvalues: dict  # test key -> (count,) p values; NaN where the test is undefined
+    totals: dict   # outcome -> {"dot"|"nondot": [sum, count]} over the chunk's sessions
+
+
+def test_keys(bootstrap: bool = False) -> list[tuple[str, str]]:
+    """(outcome, test) pairs in report order."""
+    keys = [(outcome, test) for outcome in OUTCOMES for test in SAMPLE_TESTS]
+    if bootstrap:
+        keys += [(outcome, BOOTSTRAP) for outcome in OUTCOMES]
+    return keys + [CONVERGENCE]
+
+
+def condition_pair(study, dot: str | None = None, nondot: str | None = None) -> tuple[str, str]:
+    """The DOT and non-DOT conditions to compare: given, or the only pair with the same policy."""
+    by_feedback = {kind: [c.name for c in study.conditions if c.feedback == kind] for kind in ("dot", "nondot")}
+    for name, kind in ((dot, "dot"), (nondot, "nondot")):
+        if name is not None and name not in by_feedback[kind]:
+            raise UserError(f"--{kind} {name!r}: not a {kind} condition of study {study.slug!r} "
+                            f"({', '.join(by_feedback[kind]) or 'none'})")
+    pairs = [(d, nd) for d in ([dot] if dot else by_feedback["dot"]) for nd in ([nondot] if nondot else by_feedback["nondot"])
+             if study.policy_for(d) == study.policy_for(nd)]
+    if not pairs:
+        raise UserError(f"study {study.slug!r} has no DOT and non-DOT conditions with the same policy"
+                        + (" (check --dot/--nondot)" if dot or nondot else ""))
+    if len(pairs) > 1:
+        names = "; ".join(f"{d} vs {nd}" for d, nd in pairs)
+        raise UserError(f"study {study.slug!r} has several DOT vs non-DOT pairs ({names}); choose with --dot and --nondot")
+    return pairs[0]
+
+
+def parse_n_values(text: str) -> list[int]:
+    """``5:60:5`` (start:stop[:step], stop included), ``10,20,40`` or ``20``; each N ≥ 2."""
+    text = text.strip()
+    try:
+        if ":" in text:
+            parts = [int(p) for p in text.split(":")]
+            if len(parts) not in (2, 3):
+                raise ValueError
+            start, stop, step = (*parts, 1) if len(parts) == 2 else parts
+            if step < 1:
+                raise UserError(f"--n {text!r}: the step must be at least 1")
+            if stop < start:
+                raise UserError(f"--n {text!r}: the range is empty (stop {stop} < start {start})")
+            values = list(range(start, stop + 1, step))
+        else:
+            values = [int(p) for p in text.split(",") if p.strip()]
+    except ValueError:
+        raise UserError(f"--n {text!r}: expected START:STOP[:STEP] or a comma-separated list of integers") from None
+    if not values:
+        raise UserError(f"--n {text!r}: no sample sizes given")
+    if min(values) < 2:
+        raise UserError(f"--n {text!r}: N per group must be at least 2 (Welch's t needs two values per group)")
+    if max(values) > 100_000:
+        raise UserError(f"--n {text!r}: N per group above 100000 is not supported")
+    return sorted(set(values))
+
+
+def session_ids(studies: int, n: int, first: int, count: int, group: int) -> np.ndarray:
+    """Ids of group ``group`` (0 DOT, 1 non-DOT) of studies first..first+count−1 at N = n.
+
+    Within N, study k's group g holds ids (2k + g)·N + j; each N's block starts at
+    studies·N·(N − 1), so blocks of consecutive N tile the integers: no id is ever reused, and a
+    given N's studies do not depend on which other N values are asked for."""
+    k = np.arange(first, first + count, dtype=np.int64)
+    return (studies * n * (n - 1) + ((2 * k + group)[:, None] * n + np.arange(n, dtype=np.int64))).ravel()
+
+
+def plan_chunks(n_values: Iterable[int], studies: int, sessions_per_batch: int = SESSIONS_PER_BATCH) -> list[Chunk]:
+    """Chunks of whole studies, about ``sessions_per_batch`` sessions per condition each."""
+    chunks = []
+    for n in n_values:
+        step = max(1, sessions_per_batch // n)
+        chunks += [Chunk(n, first, min(step, studies - first)) for first in range(0, studies, step)]
+    return chunks
+
+
+# --------------------------------------------------------------------------- per-session metrics
+def session_metrics(trials: dict, window: int, criterion: float) -> dict[str, np.ndarray]:
+    """Per-session metrics of a batch, vectorised over its (T, S) trial arrays.
+
+    The same definitions as ``babblelab.session.metrics.summarize`` (tested equal): mean reward,
+    terminal accuracy over the last ``window`` trials, human accuracy over trials whose word was
+    already known (NaN when none was), and convergence: the first n ≥ window with MAR_n ≥ criterion,
+    otherwise censored at the session's last iteration."""
+    reward = trials["reward"]
+    steps = reward.shape[0]
+    iterations = (reward != 0).sum(axis=0)  # rewards are ±1 while a session runs, 0 after it ended
+    t = np.arange(steps)[:, None]
+    running = t < iterations
+    rewarded = reward > 0
+    last = running & (t >= iterations - window)
+    known = running & (trials["word_known"] == 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        human = (rewarded & known).sum(axis=0) / known.sum(axis=0)
+        terminal = (rewarded & last).sum(axis=0) / last.sum(axis=0)
+    time_to, converged = _convergence(reward, iterations, window, criterion)
+    return {"mean_reward": reward.sum(axis=0) / iterations, "terminal_accuracy": terminal,
+            "human_accuracy": np.where(known.any(axis=0), human, np.nan),
+            "time": time_to.astype(float), "event": converged}
+
+
+def _convergence(reward: np.ndarray, iterations: np.ndarray, window: int, criterion: float):
+    """(time, converged): first n ≥ window with MAR_n ≥ criterion and n ≤ iterations; else censored."""
+    steps, sessions = reward.shape
+    cumulative = np.vstack([np.zeros((1, sessions)), np.cumsum(reward, axis=0, dtype=float)])
+    n = np.arange(window, steps + 1)
+    if not len(n):
+        return iterations.copy(), np.zeros(sessions, dtype=bool)
+    # Same arithmetic as metrics.mar_curve for n ≥ m: (C[n] − C[n − m]) / m.
+    mar = (cumulative[n] - cumulative[n - window]) / window
+    reached = (mar >= criterion) & (n[:, None] <= iterations)
+    converged = reached.any(axis=0)
+    first = n[np.argmax(reached, axis=0)]
+    return np.where(converged, first, iterations), converged
+
+
+# --------------------------------------------------------------------------- vectorised tests
+def welch_pvalues(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Two-sided Welch t p value per row of x (studies, n1) vs y (studies, n2); NaN = missing value.
+
+    Equals ``stats.welch_t(...).p_value`` on each row. NaN where the test is undefined (a group with
+    fewer than two values, or zero variance in both groups). Why "all values equal" decides zero
+    variance: the two-pass variance of identical values such as 0.8 is ~1e-32, not 0, and would
+    turn a tie into a huge t."""
+    parts = [_mean_and_share(g) for g in (x, y)]
+    (mean_x, share_x, n_x), (mean_y, share_y, n_y) = parts
+    with np.errstate(invalid="ignore", divide="ignore"):
+        se = np.sqrt(share_x + share_y)
+        t_value = (mean_x - mean_y) / se
+        df = (share_x + share_y) ** 2 / (share_x**2 / (n_x - 1) + share_y**2 / (n_y - 1))
+        p = 2 * sps.t.sf(np.abs(t_value), df)
+    undefined = (np.minimum(n_x, n_y) < 2) | (se == 0)
+    return np.where(undefined, np.nan, p)
+
+
+def _mean_and_share(values: np.ndarray):
+    """Row mean, variance/n (sample variance, exactly 0 for constant rows) and count, skipping NaN."""
+    present = ~np.isnan(values)
+    count = present.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(present, values, 0.0).sum(axis=1) / count
+        squares = np.where(present, (values - mean[:, None]) ** 2, 0.0).sum(axis=1)
+        variance = squares / (count - 1)
+    high = np.where(present, values, -np.inf).max(axis=1)
+    low = np.where(present, values, np.inf).min(axis=1)
+    variance = np.where(high == low, 0.0, variance)
+    return mean, variance / count, count
+
+
+def mann_whitney_pvalues(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Two-sided Mann–Whitney p value per row, as ``stats.mann_whitney``: the exact null of U when a
+    row has no ties and n1·n2 ≤ 2500, else the normal approximation with tie and continuity
+    correction; p = 1 when every value is tied. NaN marks a missing value; NaN p for an empty group."""
+    from babblelab.analysis.stats import EXACT_MWU_LIMIT
+
+    n1 = x.shape[1]
+    pooled = np.concatenate([x, y], axis=1)
+    present = ~np.isnan(pooled)
+    size_x, size_y = present[:, :n1].sum(axis=1), present[:, n1:].sum(axis=1)
+    # Missing values ranked last (as +inf) leave the ranks of the present values unchanged.
+    filled = np.where(present, pooled, np.inf)
+    ranks = sps.rankdata(filled, axis=1)
+    u_x = np.where(present[:, :n1], ranks[:, :n1], 0.0).sum(axis=1) - size_x * (size_x + 1) / 2
+    u_max = np.maximum(u_x, size_x * size_y - u_x)
+    tie_term, has_ties = _tie_terms(filled)
+    p = _asymptotic_u_pvalues(u_max, size_x, size_y, tie_term)
+    exact = ~has_ties & (size_x * size_y <= EXACT_MWU_LIMIT) & (size_x > 0) & (size_y > 0)
+    for a, b in {(int(a), int(b)) for a, b in zip(size_x[exact], size_y[exact])}:
+        rows = exact & (size_x == a) & (size_y == b)
+        p[rows] = _exact_u_pvalue_table(a, b)[np.rint(u_max[rows]).astype(np.int64)]
+    return np.where((size_x == 0) | (size_y == 0), np.nan, p)
+
+
+def _tie_terms(filled: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row Σ over tie groups of (t³ − t) among finite values, and whether any tie exists.
+
+    Σ_groups (t³ − t) = Σ_values (t_v² − 1), where t_v is the size of the value's tie group."""
+    ordered = np.sort(filled, axis=1)
+    rows, width = ordered.shape
+    starts = np.ones_like(ordered, dtype=bool)
+    starts[:, 1:] = ordered[:, 1:] != ordered[:, :-1]
+    group = np.cumsum(starts, axis=1) - 1 + (np.arange(rows) * width)[:, None]
+    finite = np.isfinite(ordered)
+    sizes = np.bincount(group[finite], minlength=rows * width)
+    size_of_value = np.where(finite, sizes[group], 1)
+    return (size_of_value.astype(np.int64) ** 2 - 1).sum(axis=1).astype(float), (size_of_value > 1).any(axis=1)
+
+
+def _asymptotic_u_pvalues(u_max, n1, n2, tie_term) -> np.ndarray:
+    total = (n1 + n2).astype(float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        variance = n1 * n2 / 12 * ((total + 1) - tie_term / (total * (total - 1)))
+        z = np.where(variance > 0, (u_max - n1 * n2 / 2 - 0.5) / np.sqrt(np.where(variance > 0, variance, 1.0)), -np.inf)
+    return np.minimum(1.0, 2 * sps.norm.sf(z))
+
+
+@lru_cache(maxsize=256)
+def _exact_u_pvalue_table(n1: int, n2: int) -> np.ndarray:
+    """p value by U_max = 0..n1·n2 from the exact tie-free null counts of ``stats``."""
+    from babblelab.analysis.stats import _exact_u_counts
+
+    counts = _exact_u_counts(n1, n2)
+    total = sum(counts)
+    tails, running = [], 0
+    for count in reversed(counts):
+        running += count
+        tails.append(running)
+    tails.reverse()
+    return np.array([min(1.0, 2 * tail / total) for tail in tails])  # exact big-int division, as stats
+
+
+def logrank_pvalues(time_x, event_x, time_y, event_y) -> np.ndarray:
+    """Log-rank (Mantel–Haenszel) p value per row, as ``survival.logrank``; integer times ≥ 0.
+
+    NaN where the test is undefined (no variance: no event in either group, or an empty group)."""
+    time_x, time_y = np.asarray(time_x, dtype=np.int64), np.asarray(time_y, dtype=np.int64)
+    horizon = int(max(time_x.max(initial=0), time_y.max(initial=0))) + 1
+    exits_x, deaths_x = _exits_and_deaths(time_x, np.asarray(event_x, bool), horizon)
+    exits_y, deaths_y = _exits_and_deaths(time_y, np.asarray(event_y, bool), horizon)
+    # At risk at t: everyone whose time is ≥ t (a reverse cumulative count of exits).
+    risk_x = np.cumsum(exits_x[:, ::-1], axis=1)[:, ::-1]
+    risk_y = np.cumsum(exits_y[:, ::-1], axis=1)[:, ::-1]
+    risk, dead = risk_x + risk_y, deaths_x + deaths_y
+    happened = dead > 0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        share_x, share_y = risk_x / risk, risk_y / risk
+        expected = np.where(happened, dead * share_x, 0.0).sum(axis=1)
+        terms = dead * share_x * share_y * (risk - dead) / (risk - 1)
+        variance = np.where(happened & (risk > 1), terms, 0.0).sum(axis=1)
+        statistic = (deaths_x.sum(axis=1) - expected) ** 2 / variance
+    return np.where(variance > 0, sps.chi2.sf(statistic, 1), np.nan)
+
+
+def _exits_and_deaths(times: np.ndarray, events: np.ndarray, horizon: int):
+    rows = times.shape[0]
+    cell = (np.arange(rows)[:, None] * horizon + times).ravel()
+    exits = np.bincount(cell, minlength=rows * horizon).reshape(rows, horizon)
+    deaths = np.bincount(cell[events.ravel()], minlength=rows * horizon).reshape(rows, horizon)
+    return exits, deaths
+
+
+def bootstrap_excludes_zero(x: np.ndarray, y: np.ndarray, resamples: int, seeds: np.ndarray) -> np.ndarray:
+    """1.0 where the BCa 95 % interval of mean(x) − mean(y) of ``stats.bootstrap_diff`` excludes 0,
+    0.0 where it contains 0, NaN where undefined. A per-study loop over the reference function:
+    slow, which is why it is opt-in. Returned as a pseudo p value (0 or 1) so power counts it."""
+    from babblelab.analysis.stats import bootstrap_diff
+
+    out = np.full(len(x), np.nan)
+    for row, seed in enumerate(seeds):
+        a, b = x[row][~np.isnan(x[row])], y[row][~np.isnan(y[row])]
+        if len(a) < 2 or len(b) < 2:
+            continue
+        low, high = bootstrap_diff(a, b, seed=int(seed), n_resamples=resamples).ci95
+        if math.isfinite(low) and math.isfinite(high):
+            out[row] = 0.0 if (low > 0 or high < 0) else 1.0
+    return out
+
+
+def study_pvalues(dot: dict, nondot: dict, bootstrap_resamples: int = 0, bootstrap_seeds=None) -> dict:
+    """p values of every test for each study; ``dot``/``nondot`` map metric -> (studies, N)."""
+    pvalues = {}
+    for outcome in OUTCOMES:
+        x, y = dot[outcome], nondot[outcome]
+        pvalues[(outcome, "welch_t")] = welch_pvalues(x, y)
+        pvalues[(outcome, "mann_whitney")] = mann_whitney_pvalues(x, y)
+        if bootstrap_resamples:
+            pvalues[(outcome, BOOTSTRAP)] = bootstrap_excludes_zero(x, y, bootstrap_resamples, bootstrap_seeds)
+    pvalues[CONVERGENCE] = logrank_pvalues(dot["time"], dot["event"], nondot["time"], nondot["event"])
+    return pvalues
+
+
+# --------------------------------------------------------------------------- one chunk (runs on a worker)
+def run_chunk(design: PowerDesign, chunk: Chunk) -> ChunkResult:
+    """Simulate ``chunk.count`` studies of 2 × N sessions and test each one."""
+    from babblelab.caregivers import load_caregiver
+    from babblelab.simulate.batch import run_batch
+
+    end = design.study.end
+    groups = {}
+    for group, condition in enumerate((design.dot, design.nondot)):
+        ids = session_ids(design.studies, chunk.n, chunk.first, chunk.count, group)
+        result = run_batch(design.study, condition, load_caregiver(design.caregiver, design.caregiver_params),
+                           design.seed, ids, design.perception)
+        metrics = session_metrics(result.trials, end.window, end.criterion)
+        groups[group] = {name: values.reshape(chunk.count, chunk.n) for name, values in metrics.items()}
+    seeds = bootstrap_seeds(design.seed, chunk) if design.bootstrap_resamples else None
+    pvalues = study_pvalues(groups[0], groups[1], design.bootstrap_resamples, seeds)
+    return ChunkResult(chunk.n, chunk.first, pvalues, _totals(groups))
+
+
+def bootstrap_seeds(seed: int, chunk: Chunk) -> np.ndarray:
+    """One bootstrap seed per study, from (seed, N, study): independent of chunking."""
+    return np.array([int(np.random.SeedSequence([seed, chunk.n, k]).generate_state(1)[0])
+                     for k in range(chunk.first, chunk.first + chunk.count)])
+
+
+def _totals(groups: dict) -> dict:
+    totals = {}
+    for outcome in (*OUTCOMES, "event"):
+        totals[outcome] = {}
+        for group, label in ((0, "dot"), (1, "nondot")):
+            values = groups[group][outcome].astype(float)
+            totals[outcome][label] = [float(np.nansum(values)), int(np.isfinite(values).sum())]
+    return totals
+
+
+# --------------------------------------------------------------------------- running the chunks
+def default_workers() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def execute(design: PowerDesign, chunks: list[Chunk], workers: int = 1, dask_address: str | None = None,
+            ) -> Iterator[ChunkResult]:
+    """Run the chunks in this process, on local worker processes, or on a Dask cluster;
+    results come back in completion order (the caller places them by (n, first))."""
+    if dask_address is not None:
+        yield from _execute_dask(design, chunks, dask_address)
+    elif workers <= 1 or len(chunks) == 1:
+        for chunk in chunks:
+            yield run_chunk(design, chunk)
+    else:
+        yield from _execute_processes(design, chunks, workers)
+
+
+def _execute_processes(design, chunks, workers) -> Iterator[ChunkResult]:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    # forkserver, not fork: safe when the parent has threads (a progress bar, a Dask client);
+    # the server preloads this module so each worker starts without re-importing SciPy.
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(["babblelab.simulate.power", "babblelab.simulate.batch"])
+    with ProcessPoolExecutor(max_workers=min(workers, len(chunks)), mp_context=context) as pool:
+        futures = [pool.submit(run_chunk, design, chunk) for chunk in chunks]
+        try:
+            for future in as_completed(futures):
+                yield future.result()
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
+
+
+def _execute_dask(design, chunks, address) -> Iterator[ChunkResult]:
+    from dask.distributed import Client, as_completed
+
+    try:
+        client = Client(address, timeout="20s") if isinstance(address, str) else Client(address)
+    except (OSError, TimeoutError, ValueError) as error:
+        raise UserError(f"--dask {address}: cannot connect to the Dask scheduler: {error}") from None
+    with client:
+        shared = client.scatter(design, broadcast=True)
+        futures = [client.submit(run_chunk, shared, chunk, pure=False) for chunk in chunks]
+        for future in as_completed(futures):
+            yield future.result()
+
+
+# --------------------------------------------------------------------------- the power table
+@dataclass
+class PowerRun:
+    design: PowerDesign
+    n_values: list[int]
+    alpha: float
+    pvalues: dict  # n -> {test key -> (studies,) p values}
+    totals: dict   # n -> outcome -> group -> [sum, count]
+    seconds: float
+    backend: str
+    workers: int
+
+
+def simulate_power(design: PowerDesign, n_values: list[int], alpha: float = 0.05, workers: int = 1,
+                   dask_address=None, on_progress: Callable[[int], None] | None = None) -> PowerRun:
+    """Simulate ``design.studies`` studies at every N and collect every test's p values."""
+    validate(design, n_values, alpha)
+    from babblelab.caregivers import load_caregiver
+
+    load_caregiver(design.caregiver, design.caregiver_params)  # a bad name fails here, in one line
+    keys = test_keys(design.bootstrap_resamples > 0)
+    pvalues = {n: {key: np.full(design.studies, np.nan) for key in keys} for n in n_values}
+    totals = {n: {} for n in n_values}
+    chunks = plan_chunks(n_values, design.studies)
+    started = time.perf_counter()
+    for result in execute(design, chunks, workers, dask_address):
+        for key, values in result.pvalues.items():
+            pvalues[result.n][key][result.first:result.first + len(values)] = values
+        _add_totals(totals[result.n], result.totals)
+        if on_progress is not None:
+            on_progress(len(next(iter(result.pvalues.values()))))
+    backend = "dask" if dask_address is not None else ("local processes" if workers > 1 and len(chunks) > 1 else "this process")
+    return PowerRun(design, list(n_values), alpha, pvalues, totals, time.perf_counter() - started, backend,
+                    1 if backend == "this process" else workers)
+
+
+def validate(design: PowerDesign, n_values, alpha: float) -> None:
+    if design.studies < 1:
+        raise UserError("--studies must be at least 1")
+    if not 0 < alpha < 1:
+        raise UserError(f"--alpha {alpha}: must be between 0 and 1")
+    if design.bootstrap_resamples < 0:
+        raise UserError("--bootstrap-resamples must be 0 (off) or more")
+    if not n_values:
+        raise UserError("--n: no sample sizes given")
+
+
+def _add_totals(into: dict, more: dict) -> None:
+    for outcome, groups in more.items():
+        for label, (total, count) in groups.items():
+            cell = into.setdefault(outcome, {}).setdefault(label, [0.0, 0])
+            cell[0] += total
+            cell[1] += count
+
+
+def power_cell(pvalues: np.ndarray, alpha: float) -> dict:
+    """Power = share of studies with p < alpha (an undefined test cannot reject), and its
+    Monte Carlo standard error √(p(1 − p)/studies)."""
+    studies = len(pvalues)
+    rejections = int(np.count_nonzero(pvalues < alpha))
+    power = rejections / studies
+    return {"power": power, "mcse": math.sqrt(power * (1 - power) / studies), "rejections": rejections,
+            "undefined": int(np.count_nonzero(np.isnan(pvalues))), "studies": studies}
+
+
+def power_table(run: PowerRun) -> list[dict]:
+    rows = []
+    for n in run.n_values:
+        tests: dict = {}
+        for (outcome, test), values in run.pvalues[n].items():
+            tests.setdefault(outcome, {})[test] = power_cell(values, run.alpha)
+        rows.append({"n": n, "tests": tests, "means": _means(run.totals[n])})
+    return rows
+
+
+def _means(totals: dict) -> dict:
+    """Mean of each outcome per group over all simulated sessions at this N (context for the effect)."""
+    means = {}
+    for outcome, groups in totals.items():
+        name = "converged_fraction" if outcome == "event" else outcome
+        means[name] = {label: (total / count if count else None) for label, (total, count) in groups.items()}
+    return means
+
+
+def smallest_n(table: list[dict], target: float) -> dict:
+    """Per test, the smallest N whose simulated power reaches ``target`` (None if none does)."""
+    found: dict = {}
+    for row in table:
+        for outcome, tests in row["tests"].items():
+            for test, cell in tests.items():
+                slot = found.setdefault(outcome, {})
+                if slot.get(test) is None:
+                    slot[test] = row["n"] if cell["power"] >= target else None
+    return found
+
+
+def report(run: PowerRun, target: float = 0.8, inputs: dict | None = None) -> dict:
+    """The JSON object of ``babblelab power --json`` (strict JSON: no NaN)."""
+    design = run.design
+    table = power_table(run)
+    omitted = {} if design.bootstrap_resamples else {BOOTSTRAP: BOOTSTRAP_OMITTED}
+    study = design.study
+    return {
+        "schema": SCHEMA,
+        "simulated": True,
+        "inputs": {
+            "study": study.slug, "dot": design.dot, "nondot": design.nondot,
+            "policy": study.policy_for(design.dot).name, "caregiver": design.caregiver,
+            "caregiver_params": dict(design.caregiver_params),
+            "perception": design.perception or study.perception.kind,
+            "end_rule": study.end.rule, "max_iterations": study.end.max_iterations,
+            "window": study.end.window, "criterion": study.end.criterion,
+            "n": list(run.n_values), "studies": design.studies, "alpha": run.alpha, "target_power": target,
+            "seed": design.seed, "bootstrap_resamples": design.bootstrap_resamples, **(inputs or {}),
+        },
+        "tests": [f"{outcome}.{test}" for outcome, test in test_keys(design.bootstrap_resamples > 0)],
+        "studies": design.studies * len(run.n_values),
+        "sessions": 2 * design.studies * sum(run.n_values),
+        "seconds": round(run.seconds, 3),
+        "backend": run.backend,
+        "workers": run.workers,
+        "smallest_n": smallest_n(table, target),
+        "table": table,
+        "omitted": omitted,
+        "notes": [
+            "SIMULATED: power of each two-sided test at alpha over Monte Carlo studies; mcse = sqrt(power(1-power)/studies)",
+            "an undefined test (e.g. zero variance in both groups, no converged session) counts as not rejecting; "
+            "'undefined' counts those studies",
+            "convergence.logrank compares time to MAR >= criterion with non-converged sessions censored at their last iteration",
+            "human_accuracy leaves out, per study, sessions in which no word was known yet (NaN), as analyze does",
+        ],
+    }
+
+
+# --------------------------------------------------------------------------- files
+def write_outputs(result: dict, out_dir) -> list:
+    """power.json, power.csv and power.png/.svg in ``out_dir``."""
+    import json
+    from pathlib import Path
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "power.json").write_text(json.dumps(result, indent=2) + "\n")
+    _write_csv(result, out / "power.csv")
+    return [out / "power.json", out / "power.csv", *plot_power(result, out / "power")]
+
+
+def _write_csv(result: dict, path) -> None:
+    import csv
+
+    columns = ("n", "outcome", "test", "power", "mcse", "rejections", "undefined", "studies", "alpha", "simulated")
+    with open(path, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(columns)
+        for row in result["table"]:
+            for outcome, tests in row["tests"].items():
+                for test, cell in tests.items():
+                    writer.writerow([row["n"], outcome, test, repr(cell["power"]), repr(cell["mcse"]), cell["rejections"],
+                                     cell["undefined"], cell["studies"], result["inputs"]["alpha"], "true"])
+
+
+def plot_power(result: dict, stem) -> list:
+    """Power vs N per test with ±1.96 MCSE bars and the target line; titled SIMULATED."""
+    from babblelab.analysis.figures import plt, save
+
+    inputs = result["inputs"]
+    figure, axes = plt.subplots(figsize=(8, 5))
+    styles = {"mean_reward": "-", "terminal_accuracy": "--", "human_accuracy": "-.", "convergence": ":"}
+    markers = {"welch_t": "o", "mann_whitney": "s", BOOTSTRAP: "^", "logrank": "D"}
+    n = [row["n"] for row in result["table"]]
+    for key in result["tests"]:
+        outcome, test = key.split(".")
+        power = np.array([row["tests"][outcome][test]["power"] for row in result["table"]])
+        error = 1.96 * np.array([row["tests"][outcome][test]["mcse"] for row in result["table"]])
+        axes.errorbar(n, power, yerr=error, linestyle=styles[outcome], marker=markers[test], markersize=4,
+                      capsize=2, linewidth=1.2, label=f"{outcome}: {test}")
+    axes.axhline(inputs["target_power"], color="grey", linestyle=":", linewidth=1,
+                 label=f"target power {inputs['target_power']:g}")
+    axes.axhline(inputs["alpha"], color="grey", linestyle="-", linewidth=0.6, alpha=0.6, label=f"alpha {inputs['alpha']:g}")
+    axes.set_ylim(0, 1.02)
+    axes.set_xlabel("N per group")
+    axes.set_ylabel("power (share of studies with p < alpha)")
+    axes.set_title(f"SIMULATED: power of DOT vs non-DOT tests\ncaregiver {inputs['caregiver']}, policy {inputs['policy']}, "
+                   f"{inputs['studies']} studies per N, alpha {inputs['alpha']:g}", fontsize=10)
+    axes.legend(fontsize=7, loc="lower right", ncol=2)
+    axes.grid(alpha=0.3)
+    return save(figure, stem)
