@@ -36,3 +36,15 @@ def test_accuracy_on_rendered_views_rises_with_training_images():
     assert many["accuracy"] > few["accuracy"]
     assert many["accuracy"] >= 0.75  # far above the 1/3 of guessing
     assert few["perceiver"] == "sift"
+
+
+def test_learns_views_drawn_by_another_method_than_the_renderer():
+    # tests/data/photos was drawn with Pillow, other designs and backgrounds (see make_photos.py);
+    # the codebook was developed on rendered views only, so this checks transfer, not memory.
+    from pathlib import Path
+
+    from babblelab.images.folder import load_folder
+    from babblelab.mind.perception.evaluate import evaluate
+
+    result = evaluate(load_folder(Path(__file__).parent / "data" / "photos"), train_per_class=5, seed=0)
+    assert result["accuracy"] >= 0.6  # chance is 1/3

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import functools
 import hashlib
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -37,6 +37,27 @@ class PerceptionParams:
     """Widrow–Hoff ε. |VF|² ≈ 1.09, so one step removes about a tenth of the error on the view
     just seen: slow enough that the latest view does not overwrite what earlier ones taught."""
     weight_init_scale: float = 0.01
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, object]) -> PerceptionParams:
+        """Parameters from a flat mapping such as a study's ``[perception.params]`` table.
+
+        Keys are ``learning_rate``, ``weight_init_scale``, ``sift.<field>`` and ``som.<field>``;
+        an unknown key or a value of the wrong type is a ValueError that names the key.
+        """
+        top: dict[str, object] = {}
+        nested: dict[str, dict[str, object]] = {"sift": {}, "som": {}}
+        for key, value in values.items():
+            group, _, name = key.rpartition(".")
+            target = cls if not group else {"sift": SiftParams, "som": SomParams}.get(group)
+            known = {f.name: f for f in fields(target)} if target else {}
+            if name not in known or (not group and name in nested):
+                raise ValueError(f"unknown perception parameter {key!r}")
+            expected = type(getattr(target(), name))
+            if isinstance(value, bool) != (expected is bool) or not isinstance(value, (expected, int)):
+                raise ValueError(f"perception parameter {key!r} must be {expected.__name__}, got {value!r}")
+            (nested[group] if group else top)[name] = expected(value)
+        return cls(sift=SiftParams(**nested["sift"]), som=SomParams(**nested["som"]), **top)
 
 
 def derive_seed(*parts: int) -> int:
@@ -93,7 +114,10 @@ class SiftPerceiver:
     name = "sift"
     needs_views = True
 
-    def __init__(self, study, session_ids: np.ndarray, seed: int, params: PerceptionParams = PerceptionParams()):
+    def __init__(self, study, session_ids: np.ndarray, seed: int, params: PerceptionParams | None = None):
+        if params is None:  # a study may tune perception in its [perception.params] table
+            perception = getattr(study, "perception", None)
+            params = PerceptionParams.from_mapping(getattr(perception, "params", None) or {})
         self.params = params
         self.seed = int(seed)
         self.needs = list(study.needs)
