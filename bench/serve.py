@@ -5,7 +5,8 @@
 For each backend and N: a fresh database and study, ``babblelab serve`` as one process
 on a free loopback port, and a second process (this file with ``--drive``) running N
 concurrent participants, each a model caregiver (``atp``) that only sees the words and
-the feedback, exactly as a person would. Each participant pauses ``--think`` seconds
+the feedback, exactly as a person would. All N first join, connect and consent (the
+arrival phase, reported as arrival_s); then, for --duration seconds, each pauses ``--think`` seconds
 (±50 %) between trials: a person needs about that long to hear a word, choose and watch
 the feedback (an assumption; ``--think 0`` measures saturation instead). Afterwards the
 database is checked against what the driver saw acknowledged: lost events
@@ -92,16 +93,22 @@ def _png(obj: str, seed: int) -> str:
     return base64.b64encode(buffer.getvalue()).decode()
 
 
-async def _participant(row, args, crowd, http, latencies, acks, errors, stop_at):
+async def _arrive(args, http):
+    """Join, connect and consent: the arrival phase, timed apart from the gives."""
     import websockets
 
     joined = (await http.post(f"{args.base}/api/studies/bench/join")).json()
-    token, session_id = joined["session_token"], joined["session_id"]
-    ws_url = args.base.replace("http://", "ws://") + f"/ws/session?token={token}"
-    async with websockets.connect(ws_url, max_size=8 * 1024 * 1024, open_timeout=30) as ws:
-        await ws.send(json.dumps({"type": "consent"}))
-        prompt = json.loads(await ws.recv())["prompt"]
-        await asyncio.sleep(random.uniform(0, args.think))  # participants do not arrive in lockstep
+    ws_url = args.base.replace("http://", "ws://") + f"/ws/session?token={joined['session_token']}"
+    ws = await websockets.connect(ws_url, max_size=8 * 1024 * 1024, open_timeout=60)
+    await ws.send(json.dumps({"type": "consent"}))
+    prompt = json.loads(await ws.recv())["prompt"]
+    return joined["session_id"], ws, prompt
+
+
+async def _participant(row, args, crowd, arrival, latencies, acks, errors, stop_at):
+    session_id, ws, prompt = arrival
+    try:
+        await asyncio.sleep(random.uniform(0, args.think))  # participants do not give in lockstep
         while prompt is not None and time.monotonic() < stop_at:
             iteration, word = prompt["iteration"], prompt["word"]
             obj = crowd.choose(row, iteration, word)
@@ -120,6 +127,8 @@ async def _participant(row, args, crowd, http, latencies, acks, errors, stop_at)
             prompt = reply["next"]
             if args.think:
                 await asyncio.sleep(args.think * random.uniform(0.5, 1.5))
+    finally:
+        await ws.close()
 
 
 async def _drive(args) -> dict:
@@ -134,12 +143,15 @@ async def _drive(args) -> dict:
     errors: list[dict] = []
     limits = httpx.Limits(max_connections=64)
     async with httpx.AsyncClient(timeout=60, limits=limits) as http:
-        started = time.monotonic()
-        stop_at = started + args.duration
-        results = await asyncio.gather(*(
-            _participant(row, args, crowd, http, latencies, acks, errors, stop_at) for row in range(args.n)),
-            return_exceptions=True)
-        wall = time.monotonic() - started
+        arrived = time.monotonic()
+        arrivals = await asyncio.gather(*(_arrive(args, http) for _ in range(args.n)))
+        arrival_s = time.monotonic() - arrived
+    started = time.monotonic()
+    stop_at = started + args.duration
+    results = await asyncio.gather(*(
+        _participant(row, args, crowd, arrivals[row], latencies, acks, errors, stop_at) for row in range(args.n)),
+        return_exceptions=True)
+    wall = time.monotonic() - started
     failures = [repr(r) for r in results if isinstance(r, BaseException)]
     Path(args.acks).write_text(json.dumps(acks))
     ordered = sorted(latencies)
@@ -150,7 +162,7 @@ async def _drive(args) -> dict:
     return {"gives": len(latencies), "wall_s": round(wall, 2), "throughput_gives_per_s": round(len(latencies) / wall, 1),
             "p50_ms": pct(0.50), "p99_ms": pct(0.99), "max_ms": round(ordered[-1] * 1000, 2) if ordered else None,
             "mean_ms": round(statistics.fmean(ordered) * 1000, 2) if ordered else None,
-            "errors": errors[:3], "failures": failures[:3]}
+            "arrival_s": round(arrival_s, 2), "errors": errors[:3], "failures": failures[:3]}
 
 
 # Orchestrator ------------------------------------------------------------------------------------
@@ -290,7 +302,7 @@ def main() -> None:
     print(json.dumps({
         "benchmark": "babblelab serve, WebSocket give latency", "baseline": "sqlite, N=1",
         "think_s": args.think, "duration_s": args.duration, "perception": args.perception, "images": args.images,
-        "caregiver": "atp", "cpus": os.cpu_count(), "target": "p99 <= 50 ms at N=200, 0 lost, 0 duplicated",
+        "caregiver": "atp", "cpus": os.cpu_count(), "load_average_1m_at_end": round(os.getloadavg()[0], 2), "target": "p99 <= 50 ms at N=200, 0 lost, 0 duplicated",
         "runs": runs,
     }, indent=2))
 

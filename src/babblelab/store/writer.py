@@ -108,4 +108,5 @@ class GroupWriter:
 
 
 def writer_for(engine: Engine) -> DirectWriter | GroupWriter:
+    # Measured: grouping PostgreSQL writes on one thread was slower than parallel transactions.
     return GroupWriter(engine) if engine.dialect.name == "sqlite" else DirectWriter(engine)
