@@ -53,10 +53,45 @@ def _print(report: dict, figures) -> None:
     print(f"  plot of mean MAR per condition: {', '.join(str(f) for f in figures)}")
 
 
+DEMO_STUDY = """# The demo study `make run` creates: the built-in defaults (docs/model.md).
+slug = "demo"
+title = "BabbleLab demo study"
+"""
+
+
 def _serve(args) -> int:
+    """Create the demo study (and a demo admin) if the database has none, print the links, serve."""
+    import secrets
+
+    from babblelab.cli.serve import run as serve
+    from babblelab.store import open_store, repo
+    from babblelab.store.db import session_factory
+    from babblelab.study import parse_study
+
+    engine = open_store(args.db)
+    password = None
     try:
-        from babblelab.cli.serve import serve_demo
-    except ImportError:
-        print("(the live server is not part of this build; simulation only)")
-        return 0
-    return serve_demo(args)
+        with session_factory(engine)() as db, db.begin():
+            if not repo.list_studies(db):
+                repo.create_study(db, parse_study(DEMO_STUDY, source="demo study"), DEMO_STUDY)
+            slug = repo.list_studies(db)[0].slug
+            if not _has_admin(db):
+                password = secrets.token_urlsafe(12)
+                repo.create_admin(db, "demo", password)
+    finally:
+        engine.dispose()
+    base = f"http://{args.host}:{args.port}"
+    print(f"\nParticipant link: {base}/app/?study={slug}")
+    print(f"Admin link:       {base}/app/dashboard.html")
+    if password:
+        print(f"Admin login:      demo / {password}  (shown once; add admins with `babblelab admin create`)")
+    args.audio_dir, args.max_image_bytes, args.log_level, args.no_access_log = None, 2 * 1024 * 1024, "warning", True
+    return serve(args)
+
+
+def _has_admin(db) -> bool:
+    from sqlalchemy import select
+
+    from babblelab.store.models import AdminRow
+
+    return db.execute(select(AdminRow.id).limit(1)).first() is not None
