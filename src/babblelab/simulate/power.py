@@ -35,7 +35,7 @@ OUTCOMES = ("mean_reward", "terminal_accuracy", "human_accuracy")
 SAMPLE_TESTS = ("welch_t", "mann_whitney")
 CONVERGENCE = ("convergence", "logrank")
 BOOTSTRAP = "bootstrap_diff"
-SESSIONS_PER_BATCH = 8000  # sessions per condition in one chunk: long arrays, bounded memory
+SESSIONS_PER_BATCH = 4000  # sessions per condition in one chunk: measured fastest per CPU second (bench/power.py)
 SCHEMA = "babblelab.power/1"
 BOOTSTRAP_OMITTED = (
     "left out of power by default: a BCa bootstrap interval per simulated study (9999 resamples, as "
@@ -73,7 +73,8 @@ class ChunkResult:
     n: int
     first: int
     pvalues: dict  # test key -> (count,) p values; NaN where the test is undefined
-    totals: dict   # outcome -> {"dot"|"nondot": [sum, count]} over the chunk's sessions
+    totals: dict   # outcome -> {"dot"|"nondot": (sums, counts)}, one entry per study
+    cpu_seconds: float = 0.0  # CPU time of the worker on this chunk (wall time on a shared machine says less)
 
 
 def test_keys(bootstrap: bool = False) -> list[tuple[str, str]]:
@@ -349,6 +350,7 @@ def run_chunk(design: PowerDesign, chunk: Chunk) -> ChunkResult:
     from babblelab.caregivers import load_caregiver
     from babblelab.simulate.batch import run_batch
 
+    cpu_started = time.process_time()
     end = design.study.end
     groups = {}
     for group, condition in enumerate((design.dot, design.nondot)):
@@ -359,7 +361,7 @@ def run_chunk(design: PowerDesign, chunk: Chunk) -> ChunkResult:
         groups[group] = {name: values.reshape(chunk.count, chunk.n) for name, values in metrics.items()}
     seeds = bootstrap_seeds(design.seed, chunk) if design.bootstrap_resamples else None
     pvalues = study_pvalues(groups[0], groups[1], design.bootstrap_resamples, seeds)
-    return ChunkResult(chunk.n, chunk.first, pvalues, _totals(groups))
+    return ChunkResult(chunk.n, chunk.first, pvalues, _totals(groups), time.process_time() - cpu_started)
 
 
 def bootstrap_seeds(seed: int, chunk: Chunk) -> np.ndarray:
@@ -369,12 +371,14 @@ def bootstrap_seeds(seed: int, chunk: Chunk) -> np.ndarray:
 
 
 def _totals(groups: dict) -> dict:
+    """Per study and group, the sum and count of each outcome (per-study arrays, so that the
+    totals are summed in study order later whatever order the chunks finish in)."""
     totals = {}
     for outcome in (*OUTCOMES, "event"):
         totals[outcome] = {}
         for group, label in ((0, "dot"), (1, "nondot")):
             values = groups[group][outcome].astype(float)
-            totals[outcome][label] = [float(np.nansum(values)), int(np.isfinite(values).sum())]
+            totals[outcome][label] = (np.nansum(values, axis=1), np.isfinite(values).sum(axis=1))
     return totals
 
 
@@ -439,14 +443,16 @@ class PowerRun:
     n_values: list[int]
     alpha: float
     pvalues: dict  # n -> {test key -> (studies,) p values}
-    totals: dict   # n -> outcome -> group -> [sum, count]
+    totals: dict   # n -> outcome -> group -> (sums, counts), arrays over studies
     seconds: float
     backend: str
     workers: int
+    cpu_seconds: float = 0.0  # summed over chunks and workers
 
 
 def simulate_power(design: PowerDesign, n_values: list[int], alpha: float = 0.05, workers: int = 1,
-                   dask_address=None, on_progress: Callable[[int], None] | None = None) -> PowerRun:
+                   dask_address=None, on_progress: Callable[[int], None] | None = None,
+                   sessions_per_batch: int = SESSIONS_PER_BATCH) -> PowerRun:
     """Simulate ``design.studies`` studies at every N and collect every test's p values."""
     validate(design, n_values, alpha)
     from babblelab.caregivers import load_caregiver
@@ -454,18 +460,20 @@ def simulate_power(design: PowerDesign, n_values: list[int], alpha: float = 0.05
     load_caregiver(design.caregiver, design.caregiver_params)  # a bad name fails here, in one line
     keys = test_keys(design.bootstrap_resamples > 0)
     pvalues = {n: {key: np.full(design.studies, np.nan) for key in keys} for n in n_values}
-    totals = {n: {} for n in n_values}
-    chunks = plan_chunks(n_values, design.studies)
-    started = time.perf_counter()
+    totals = {n: {outcome: {label: (np.zeros(design.studies), np.zeros(design.studies, dtype=np.int64))
+                            for label in ("dot", "nondot")} for outcome in (*OUTCOMES, "event")} for n in n_values}
+    chunks = plan_chunks(n_values, design.studies, sessions_per_batch)
+    started, cpu = time.perf_counter(), 0.0
     for result in execute(design, chunks, workers, dask_address):
+        cpu += result.cpu_seconds
         for key, values in result.pvalues.items():
             pvalues[result.n][key][result.first:result.first + len(values)] = values
-        _add_totals(totals[result.n], result.totals)
+        _place_totals(totals[result.n], result.totals, result.first)
         if on_progress is not None:
             on_progress(len(next(iter(result.pvalues.values()))))
     backend = "dask" if dask_address is not None else ("local processes" if workers > 1 and len(chunks) > 1 else "this process")
     return PowerRun(design, list(n_values), alpha, pvalues, totals, time.perf_counter() - started, backend,
-                    1 if backend == "this process" else workers)
+                    1 if backend == "this process" else workers, cpu)
 
 
 def validate(design: PowerDesign, n_values, alpha: float) -> None:
@@ -479,12 +487,11 @@ def validate(design: PowerDesign, n_values, alpha: float) -> None:
         raise UserError("--n: no sample sizes given")
 
 
-def _add_totals(into: dict, more: dict) -> None:
-    for outcome, groups in more.items():
-        for label, (total, count) in groups.items():
-            cell = into.setdefault(outcome, {}).setdefault(label, [0.0, 0])
-            cell[0] += total
-            cell[1] += count
+def _place_totals(into: dict, chunk_totals: dict, first: int) -> None:
+    for outcome, groups in chunk_totals.items():
+        for label, (sums, counts) in groups.items():
+            into[outcome][label][0][first:first + len(sums)] = sums
+            into[outcome][label][1][first:first + len(counts)] = counts
 
 
 def power_cell(pvalues: np.ndarray, alpha: float) -> dict:
@@ -512,7 +519,8 @@ def _means(totals: dict) -> dict:
     means = {}
     for outcome, groups in totals.items():
         name = "converged_fraction" if outcome == "event" else outcome
-        means[name] = {label: (total / count if count else None) for label, (total, count) in groups.items()}
+        means[name] = {label: (float(sums.sum() / counts.sum()) if counts.sum() else None)
+                       for label, (sums, counts) in groups.items()}
     return means
 
 
@@ -551,6 +559,7 @@ def report(run: PowerRun, target: float = 0.8, inputs: dict | None = None) -> di
         "studies": design.studies * len(run.n_values),
         "sessions": 2 * design.studies * sum(run.n_values),
         "seconds": round(run.seconds, 3),
+        "cpu_seconds": round(run.cpu_seconds, 3),
         "backend": run.backend,
         "workers": run.workers,
         "smallest_n": smallest_n(table, target),
