@@ -114,3 +114,14 @@ def test_admin_cookie_login_and_logout(client):
 def test_errors_never_leak_a_traceback(client):
     response = client.post("/api/session/give", headers=bearer("x"), content=b"\xff\xfe")
     assert response.status_code in (401, 422) and "Traceback" not in response.text
+
+
+def test_access_log_lines_never_carry_a_websocket_token():
+    import logging
+
+    from babblelab.cli.serve import RedactTokens
+
+    record = logging.LogRecord("uvicorn.access", logging.INFO, __file__, 1, '%s - "%s %s HTTP/%s" %d',
+                               ("127.0.0.1:5000", "GET", "/ws/session?token=s3cr3t-T0ken&x=1", "1.1", 101), None)
+    assert RedactTokens().filter(record)
+    assert "s3cr3t" not in record.getMessage() and "token=REDACTED&x=1" in record.getMessage()
