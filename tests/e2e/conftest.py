@@ -1,0 +1,208 @@
+"""Fixtures of the end-to-end tests: a built web app, a real ``babblelab serve`` on a
+fresh SQLite file, studies created with ``babblelab study create``, and Debian's
+headless Chromium driven by Playwright (never a downloaded browser).
+
+Nothing here is mocked: the browser talks HTTP to the server subprocess, and the
+tests read what the server committed from the same database URL.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import httpx
+import pytest
+
+from e2e_support import AXE_JS
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+WEB_DIR = REPO_ROOT / "web"
+APP_INDEX = REPO_ROOT / "src" / "babblelab" / "server" / "static" / "app" / "index.html"
+SCREENSHOTS = REPO_ROOT / "artifacts" / "screenshots"
+CHROMIUM = os.environ.get("BABBLELAB_CHROMIUM", "/usr/bin/chromium")
+BABBLELAB = str(Path(sys.executable).with_name("babblelab"))  # the installed entry point
+
+# Flags that make Debian's chromium render WebGL headless on a machine without a GPU.
+CHROMIUM_ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+]
+
+# One condition per study, so each test knows its condition without peeking at the
+# allocation; six trials keep a keyboard session to ~25 s in software WebGL.
+STUDY_TOML = """
+slug = "{slug}"
+title = "End-to-end test study ({condition})"
+seed = {seed}
+
+[[conditions]]
+name = "{condition}"
+feedback = "{condition}"
+
+[allocation]
+method = "balanced"
+block_size = 1
+
+[end]
+rule = "max_iterations"
+max_iterations = {iterations}
+min_iterations = 1
+
+[ui]
+caption = true
+
+[questionnaires]
+sam = true
+likert = true
+comments = true
+"""
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Every test in this folder needs the browser; skip them all, with the reason, without it."""
+    here = Path(__file__).parent
+    missing = not (Path(CHROMIUM).is_file() and os.access(CHROMIUM, os.X_OK))
+    for item in items:
+        if here in Path(str(item.fspath)).parents:
+            item.add_marker(pytest.mark.browser)
+            if missing:
+                item.add_marker(pytest.mark.skip(
+                    reason=f"Debian chromium not found at {CHROMIUM} (apt-get install -y chromium; make test installs it)"))
+
+
+@dataclass
+class Study:
+    slug: str
+    condition: str
+    toml: str
+
+
+@dataclass
+class Server:
+    base: str
+    db_url: str
+    workdir: Path
+    process: subprocess.Popen[bytes]
+    log: Path
+    studies: dict[str, Study]
+
+    def app_url(self, slug: str) -> str:
+        return f"{self.base}/app/?study={slug}"
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+@pytest.fixture(scope="session")
+def built_app() -> Path:
+    """The participant app's build; built with the README's commands only if it is missing."""
+    if not APP_INDEX.is_file():
+        npm = shutil.which("npm")
+        if npm is None:
+            pytest.fail("the web app is not built and npm is missing (see web/README.md)")
+        if not (WEB_DIR / "node_modules").is_dir():
+            subprocess.run([npm, "ci", "--no-audit", "--no-fund"], cwd=WEB_DIR, check=True)
+        subprocess.run([npm, "run", "build"], cwd=WEB_DIR, check=True)
+    assert APP_INDEX.is_file(), "npm run build did not write the app"
+    assert AXE_JS.is_file(), f"axe-core is missing at {AXE_JS} (cd web && npm ci)"
+    return APP_INDEX
+
+
+def create_study(db_url: str, workdir: Path, slug: str, condition: str, iterations: int, seed: int) -> Study:
+    toml = STUDY_TOML.format(slug=slug, condition=condition, iterations=iterations, seed=seed)
+    path = workdir / f"{slug}.toml"
+    path.write_text(toml)
+    out = subprocess.run([BABBLELAB, "study", "create", str(path), "--db", db_url],
+                         capture_output=True, text=True, check=False)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == slug
+    return Study(slug, condition, toml)
+
+
+def wait_healthy(server: Server, timeout: float = 45.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if server.process.poll() is not None:
+            raise RuntimeError(f"babblelab serve exited: {server.log.read_text()[-3000:]}")
+        try:
+            if httpx.get(f"{server.base}/healthz", timeout=1.0).status_code == 200:
+                return
+        except httpx.HTTPError:
+            pass
+        time.sleep(0.2)
+    raise RuntimeError(f"babblelab serve did not answer /healthz: {server.log.read_text()[-3000:]}")
+
+
+@pytest.fixture(scope="session")
+def server(built_app: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    """``babblelab serve`` on a fresh SQLite file and a free loopback port, with its studies."""
+    workdir = tmp_path_factory.mktemp("e2e")
+    db_url = f"sqlite:///{workdir / 'babblelab.sqlite'}"
+    studies = {
+        # Seeds chosen so the first trials ask for all three needs (the screenshot test
+        # needs one positive DOT expression per need); any seed would pass the other tests.
+        "dot": create_study(db_url, workdir, "e2e-dot", "dot", 6, 5),
+        "nondot": create_study(db_url, workdir, "e2e-nondot", "nondot", 6, 6),
+        "shots": create_study(db_url, workdir, "e2e-shots", "dot", 24, 7),
+    }
+    port = free_port()
+    log = workdir / "serve.log"
+    env = {k: v for k, v in os.environ.items() if k != "BABBLELAB_DATABASE_URL"}
+    env["PYTHONUNBUFFERED"] = "1"
+    with log.open("ab") as sink:
+        process = subprocess.Popen(
+            [BABBLELAB, "serve", "--db", db_url, "--host", "127.0.0.1", "--port", str(port),
+             "--audio-dir", str(workdir / "audio"), "--log-level", "warning", "--no-access-log"],
+            cwd=workdir, env=env, stdout=sink, stderr=subprocess.STDOUT)
+    srv = Server(f"http://127.0.0.1:{port}", db_url, workdir, process, log, studies)
+    try:
+        wait_healthy(srv)
+        yield srv
+    finally:
+        process.terminate()
+        try:
+            process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(timeout=10)
+
+
+@pytest.fixture(scope="session")
+def browser() -> Iterator[object]:
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        # launch() gives every browser a fresh temporary profile (user-data-dir).
+        chromium = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+        try:
+            yield chromium
+        finally:
+            chromium.close()
+
+
+@pytest.fixture
+def context(browser: object) -> Iterator[object]:
+    """A fresh browser context (its own localStorage: a new participant) at a desktop size."""
+    ctx = browser.new_context(viewport={"width": 1280, "height": 900}, locale="en-GB")  # type: ignore[attr-defined]
+    ctx.set_default_timeout(20_000)
+    try:
+        yield ctx
+    finally:
+        ctx.close()
+
+
+@pytest.fixture(scope="session")
+def screenshots() -> Path:
+    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+    return SCREENSHOTS

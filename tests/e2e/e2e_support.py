@@ -1,0 +1,362 @@
+"""A keyboard-only participant, axe-core and target-size checks, and a reader of what the
+server committed. Shared by the end-to-end tests and ``bench/web.py``.
+
+The participant never clicks: every action is Tab / Shift+Tab, Space, Enter, the arrow
+keys or 1/2/3, as a person without a mouse would do it. Waiting uses the app's test hook
+``window.__babblelab.state``, which only reports what the app shows.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from PIL import Image
+from sqlalchemy import create_engine, text
+
+from babblelab.study import parse_study
+
+AXE_JS = Path(__file__).resolve().parents[2] / "web" / "node_modules" / "axe-core" / "axe.min.js"
+WCAG_TAGS = ["wcag2a", "wcag2aa", "wcag21a", "wcag21aa", "wcag22aa"]
+MIN_TARGET_PX = 44
+MAX_TABS = 25  # a screen with more stops than this would be a bug of its own
+
+
+class Participant:
+    """Drives one Playwright page through the participant flow by keyboard alone."""
+
+    def __init__(self, page: Any, slug: str):
+        self.page = page
+        self.slug = slug
+        self.axe_path: Path | None = None
+
+    # Waiting --------------------------------------------------------------------------------
+
+    def state(self) -> dict[str, Any]:
+        return self.page.evaluate("window.__babblelab.state")
+
+    def wait_screen(self, screen: str, timeout: float = 20_000) -> None:
+        self.page.wait_for_function("s => window.__babblelab && window.__babblelab.state.screen === s",
+                                    arg=screen, timeout=timeout)
+
+    def wait_ready(self, iteration: int) -> None:
+        """The trial screen shows ``iteration`` and accepts a give."""
+        self.page.wait_for_function(
+            "i => { const s = window.__babblelab.state; return s.screen === 'trial' && s.iteration === i && !s.busy; }",
+            arg=iteration, timeout=30_000)
+
+    # Keyboard ---------------------------------------------------------------------------------
+
+    def focused(self) -> dict[str, Any]:
+        return self.page.evaluate("""() => { const e = document.activeElement;
+            return {tag: e.tagName.toLowerCase(), type: e.type || null, text: (e.textContent || '').trim(),
+                    label: e.getAttribute('aria-label'), name: e.name || null}; }""")
+
+    def tab_to(self, matches: str) -> dict[str, Any]:
+        """Press Tab until the focused element matches the CSS selector ``matches``."""
+        for _ in range(MAX_TABS):
+            self.page.keyboard.press("Tab")
+            if self.page.evaluate("sel => document.activeElement && document.activeElement.matches(sel)", matches):
+                return self.focused()
+        raise AssertionError(f"Tab never reached {matches!r}; focus is on {self.focused()}")
+
+    def press_button(self, name: str) -> None:
+        """Tab to the button whose text is ``name`` and press Enter."""
+        for _ in range(MAX_TABS):
+            self.page.keyboard.press("Tab")
+            focus = self.focused()
+            if focus["tag"] == "button" and focus["text"] == name:
+                self.page.keyboard.press("Enter")
+                return
+        raise AssertionError(f"Tab never reached a button {name!r}; focus is on {self.focused()}")
+
+    # The flow ---------------------------------------------------------------------------------
+
+    def open(self, base_url: str) -> None:
+        self.page.goto(f"{base_url}/app/?study={self.slug}")
+
+    def consent(self) -> None:
+        self.wait_screen("consent")
+        self.tab_to("input[type=checkbox]")
+        self.page.keyboard.press("Space")
+        assert self.page.evaluate("document.activeElement.checked"), "Space did not tick the consent box"
+        self.press_button("Continue")
+
+    def instructions(self) -> None:
+        self.wait_screen("instructions")
+        self.press_button("Continue")
+
+    def tap_to_start(self, label: str = "Tap to start") -> None:
+        self.wait_screen("start")
+        self.press_button(label)
+        self.wait_screen("trial")
+
+    def give(self, key: str) -> dict[str, Any]:
+        """Press 1/2/3 at the pending prompt; returns the server's reply as the app saw it."""
+        before = self.state()
+        iteration = before["iteration"]
+        self.wait_ready(iteration)
+        self.page.keyboard.press(key)
+        self.page.wait_for_function(
+            "i => { const o = window.__babblelab.state.lastOutcome; return o && o.iteration === i; }",
+            arg=iteration, timeout=30_000)
+        return self.state()["lastOutcome"]
+
+    def wait_after_give(self, reply: dict[str, Any]) -> None:
+        """The feedback has finished: the next prompt, or the first questionnaire screen."""
+        if reply["ended"]:
+            self.page.wait_for_function("window.__babblelab.state.screen !== 'trial'", timeout=30_000)
+        else:
+            self.wait_ready(reply["next"]["iteration"])
+
+    def choose_radio(self, group_selector: str, value: int) -> None:
+        """Tab into a radio group, then Space and arrows: selects ``value`` (1-based)."""
+        self.tab_to(f"{group_selector} input[type=radio]")
+        if not self.page.evaluate("document.activeElement.checked"):
+            self.page.keyboard.press("Space")
+        current = int(self.page.evaluate("document.activeElement.value"))
+        step = "ArrowRight" if value > current else "ArrowLeft"
+        for _ in range(abs(value - current)):
+            self.page.keyboard.press(step)
+        assert int(self.page.evaluate("document.activeElement.value")) == value
+        assert self.page.evaluate("document.activeElement.checked")
+
+    def sam(self, answers: dict[str, int]) -> None:
+        self.wait_screen("sam")
+        for dimension in ("valence", "arousal", "dominance"):
+            self.choose_radio(f"fieldset:has(input[data-dimension={dimension}])", answers[dimension])
+        self.press_button("Continue")
+
+    def likert(self, answers: dict[str, int]) -> None:
+        self.wait_screen("likert")
+        for item, value in answers.items():
+            self.choose_radio(f"fieldset:has(input[data-item={item}])", value)
+        self.press_button("Continue")
+
+    def comments(self, text_: str) -> None:
+        self.wait_screen("comments")
+        self.tab_to("textarea")
+        self.page.keyboard.type(text_)
+        self.press_button("Submit answers")
+
+    def completion_code(self) -> str:
+        self.wait_screen("debrief")
+        return self.page.locator("[data-testid=completion-code]").inner_text().strip()
+
+    def token(self) -> str:
+        token = self.page.evaluate("slug => localStorage.getItem('babblelab:token:' + slug)", self.slug)
+        assert token, "the app kept no session token in localStorage"
+        return token
+
+    # Checks ---------------------------------------------------------------------------------
+
+    def axe(self, axe_js: Path) -> list[dict[str, Any]]:
+        """axe-core's WCAG 2.x A/AA violations of the page as it is now."""
+        if not self.page.evaluate("typeof window.axe !== 'undefined'"):
+            self.page.add_script_tag(path=str(axe_js))
+        return self.page.evaluate(
+            "tags => axe.run(document, {runOnly: {type: 'tag', values: tags}})"
+            ".then(r => r.violations.map(v => ({id: v.id, impact: v.impact, help: v.help,"
+            " nodes: v.nodes.map(n => n.target.join(' ')).slice(0, 5)})))",
+            WCAG_TAGS)
+
+    def small_targets(self) -> tuple[int, list[dict[str, Any]]]:
+        """(number of targets measured, those under 44x44 CSS px).
+
+        A radio or checkbox wrapped in a <label> is hit anywhere on the label, so its
+        target is the label's box; any other control is measured by its own box.
+        """
+        return self.page.evaluate(
+            """min => {
+              const controls = [...document.querySelectorAll('button, input[type=radio], input[type=checkbox], a[href]')]
+                .filter(e => e.getClientRects().length > 0);
+              const small = [];
+              for (const e of controls) {
+                const target = (e.matches('input') && e.closest('label')) || e;
+                const r = target.getBoundingClientRect();
+                if (r.width < min || r.height < min)
+                  small.push({control: e.outerHTML.slice(0, 100), width: Math.round(r.width), height: Math.round(r.height)});
+              }
+              return [controls.length, small];
+            }""",
+            MIN_TARGET_PX)
+
+
+# A whole session -------------------------------------------------------------------------------
+
+SAM = {"valence": 4, "arousal": 2, "dominance": 5}
+LIKERT = {"reaction_wanted": 5, "visual_wanted": 4, "audible_wanted": 3, "response_unwanted": 2, "appearance": 1}
+COMMENT = "The robot nodded when it got a drink. Ünïcode ok?"
+
+
+class Audit:
+    """Collects axe violations and small targets per screen, to report them all at once."""
+
+    def __init__(self, participant: Participant):
+        self.participant = participant
+        self.screens: list[str] = []
+        self.violations: dict[str, list[dict[str, Any]]] = {}
+        self.small: dict[str, list[dict[str, Any]]] = {}
+        self.measured = 0
+
+    def check(self, name: str) -> None:
+        self.screens.append(name)
+        found = self.participant.axe(AXE_JS)
+        if found:
+            self.violations[name] = found
+        count, small = self.participant.small_targets()
+        self.measured += count
+        if small:
+            self.small[name] = small
+
+    def assert_clean(self) -> None:
+        assert not self.violations, f"axe-core violations: {self.violations}"
+        assert not self.small, f"targets under 44 px: {self.small}"
+
+
+def run_session(base_url: str, context: Any, slug: str, choose: Any, audit: bool = True,
+                on_sam: Any = None, on_trial: Any = None, page: Any = None) -> tuple[Participant, Audit, list[dict[str, Any]], str]:
+    """Consent to debrief by keyboard; ``choose(participant, iteration)`` returns the key to press.
+
+    ``on_trial(participant, iteration)`` runs at each ready prompt, ``on_sam(participant)``
+    on the manikin screen; with ``audit`` every screen is checked by axe and for target sizes.
+    """
+    participant = Participant(page or context.new_page(), slug)
+    checks = Audit(participant)
+    check = checks.check if audit else (lambda name: None)
+    participant.open(base_url)
+    participant.wait_screen("consent")
+    check("consent")
+    participant.consent()
+    participant.wait_screen("instructions")
+    check("instructions")
+    participant.instructions()
+    participant.wait_screen("start")
+    check("start")
+    participant.tap_to_start()
+    replies = []
+    iteration = 1
+    while True:
+        participant.wait_ready(iteration)
+        if on_trial:
+            on_trial(participant, iteration)
+        if iteration == 1:
+            check("trial")
+        reply = participant.give(choose(participant, iteration))
+        if iteration == 1:
+            check("feedback")  # the reply is in: status says happy/sad, the gesture plays
+        replies.append(reply)
+        participant.wait_after_give(reply)
+        if reply["ended"]:
+            break
+        iteration = reply["next"]["iteration"]
+    participant.wait_screen("sam")
+    check("sam")
+    if on_sam:
+        on_sam(participant)
+    participant.sam(SAM)
+    participant.wait_screen("likert")
+    check("likert")
+    participant.likert(LIKERT)
+    participant.wait_screen("comments")
+    check("comments")
+    participant.comments(COMMENT)
+    code = participant.completion_code()
+    check("debrief")
+    return participant, checks, replies, code
+
+
+def assert_stored(stored: StoredSession, replies: list[dict[str, Any]], iterations: int, code: str) -> None:
+    """Every trial once, the answers as entered and one valid 256x256 PNG per trial."""
+    assert stored.status == "done"
+    assert stored.completion_code == code
+    for kind in ("need_expressed", "babbled", "object_given", "outcome"):
+        assert [d["iteration"] for d in stored.of(kind)] == list(range(1, iterations + 1)), kind
+    outcomes = stored.of("outcome")
+    assert [(o["reward"], o["expression"]) for o in outcomes] == [(r["reward"], r["expression"]) for r in replies]
+    ended = stored.of("session_ended")
+    assert len(ended) == 1 and ended[0]["reason"] == "max_iterations"
+    answers = stored.of("questionnaire_answered")
+    assert len(answers) == 1
+    assert answers[0]["sam"] == SAM
+    assert answers[0]["likert"] == LIKERT
+    assert answers[0]["comments"] == COMMENT
+    views = [g["view"] for g in stored.of("object_given")]
+    assert all(v and v["kind"] == "image" for v in views), views
+    for view in views:
+        assert png_size(stored.images[view["sha256"]]) == (256, 256)
+    assert [seq for seq, _, _ in stored.events] == list(range(len(stored.events))), "seq must be dense"
+
+
+# What the server committed ---------------------------------------------------------------------
+
+@dataclass
+class StoredSession:
+    id: str
+    condition: str
+    status: str
+    completion_code: str | None
+    events: list[tuple[int, str, dict[str, Any]]]
+    images: dict[str, bytes]
+
+    def of(self, kind: str) -> list[dict[str, Any]]:
+        return [data for _, k, data in self.events if k == kind]
+
+    def latest_need(self) -> str:
+        return self.of("need_expressed")[-1]["need"]
+
+
+def _json(value: Any) -> Any:
+    return json.loads(value) if isinstance(value, str) else value
+
+
+def read_session(db_url: str, token: str) -> StoredSession:
+    """The session behind a participant token, read with plain SQL from the server's database."""
+    engine = create_engine(db_url)
+    try:
+        with engine.connect() as db:
+            row = db.execute(text("SELECT id, condition, status, completion_code FROM sessions WHERE token_hash = :h"),
+                             {"h": hashlib.sha256(token.encode()).hexdigest()}).one()
+            events = [(seq, kind, _json(data)) for seq, kind, data in db.execute(
+                text("SELECT seq, type, data FROM events WHERE session_id = :s ORDER BY seq"), {"s": row.id})]
+            wanted = {(d.get("view") or {}).get("sha256") for _, k, d in events if k == "object_given"} - {None}
+            images = {sha: bytes(data) for sha, data in db.execute(
+                text("SELECT sha256, data FROM images")) if sha in wanted}
+        return StoredSession(row.id, row.condition, row.status, row.completion_code, events, images)
+    finally:
+        engine.dispose()
+
+
+def png_size(data: bytes) -> tuple[int, int]:
+    """Decode fully (not just the header): a truncated PNG must fail here."""
+    with Image.open(io.BytesIO(data)) as image:
+        assert image.format == "PNG"
+        image.load()
+        return image.size
+
+
+# Choosing what to give -------------------------------------------------------------------------
+
+def keys_by_need(study_toml: str) -> dict[str, str]:
+    """The key (1/2/3) of the object that satisfies each need, from the study's own config."""
+    return {o.satisfies: o.key for o in parse_study(study_toml).objects}
+
+
+def right_key(db_url: str, study_toml: str):
+    """A chooser that gives what the robot needs: the need is never shown, so read it from the log."""
+    keys = keys_by_need(study_toml)
+
+    def choose(participant: Participant, _iteration: int) -> str:
+        return keys[read_session(db_url, participant.token()).latest_need()]
+
+    return choose
+
+
+def wrong_key(db_url: str, study_toml: str, participant: Participant) -> str:
+    keys = keys_by_need(study_toml)
+    need = read_session(db_url, participant.token()).latest_need()
+    return next(k for n, k in keys.items() if n != need)

@@ -1,0 +1,57 @@
+"""A participant completes whole sessions in a real Chromium against a real server, by
+keyboard alone, and the database then holds every trial, the answers and the images.
+
+Accessibility is checked on the way: axe-core (WCAG 2.0-2.2 A/AA) on every screen of
+the flow, and every button, radio and checkbox is at least 44x44 CSS px.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from conftest import Server
+from e2e_support import Participant, assert_stored, read_session, right_key, run_session, wrong_key
+
+pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
+
+
+def test_dot_session_by_keyboard(server: Server, context: Any, screenshots: Path) -> None:
+    study = server.studies["dot"]
+    started = time.monotonic()
+    shoot = lambda p: p.page.screenshot(path=str(screenshots / "manikin.png"), full_page=True)
+    participant, audit, replies, code = run_session(server.base, context, study.slug, right_key(server.db_url, study.toml), on_sam=shoot)
+    stored = read_session(server.db_url, participant.token())
+    assert stored.condition == "dot"
+    assert_stored(stored, replies, 6, code)
+    # DOT: every right give gets the need's own expression.
+    mapping = {"hunger": "happy_arms", "thirst": "head_nod", "curiosity": "antenna_wag"}
+    for need, outcome in zip(stored.of("need_expressed"), stored.of("outcome")):
+        assert outcome["reward"] == 1 and outcome["expression"] == mapping[need["need"]]
+    assert audit.screens == ["consent", "instructions", "start", "trial", "feedback", "sam", "likert", "comments", "debrief"]
+    assert audit.measured > 20
+    audit.assert_clean()
+    print(f"dot session {time.monotonic() - started:.1f}s")
+
+
+def test_nondot_session_by_keyboard(server: Server, context: Any) -> None:
+    """Right and wrong gives alternate: sad for every wrong one, a positive expression otherwise."""
+    study = server.studies["nondot"]
+    right = right_key(server.db_url, study.toml)
+
+    def alternate(participant: Participant, iteration: int) -> str:
+        return right(participant, iteration) if iteration % 2 else wrong_key(server.db_url, study.toml, participant)
+
+    participant, audit, replies, code = run_session(server.base, context, study.slug, alternate)
+    stored = read_session(server.db_url, participant.token())
+    assert stored.condition == "nondot"
+    assert_stored(stored, replies, 6, code)
+    for outcome in stored.of("outcome"):
+        if outcome["iteration"] % 2:
+            assert outcome["reward"] == 1 and outcome["expression"] in {"happy_arms", "head_nod", "antenna_wag"}
+        else:
+            assert outcome["reward"] == -1 and outcome["expression"] == "sad"
+    audit.assert_clean()
