@@ -12,17 +12,18 @@ import numpy as np
 from babblelab.caregivers.base import BatchCaregiver
 from babblelab.mind import rng
 from babblelab.mind.feedback import POSITIVE
+from babblelab.mind.rowwise import row_any, row_max
 
 
 def _softmax_choice(values: np.ndarray, beta: float, u: np.ndarray) -> np.ndarray:
     z = beta * values
-    z = np.exp(z - z.max(axis=1, keepdims=True))
+    z = np.exp(z - row_max(z)[:, None])
     return rng.categorical(z, u)
 
 
 def _uniform_among(mask: np.ndarray, u: np.ndarray) -> np.ndarray:
     """A uniform pick among the True entries of each row (rows with none pick from all)."""
-    mask = np.where(mask.any(axis=1, keepdims=True), mask, True)
+    mask = np.where(row_any(mask)[:, None], mask, True)
     return rng.categorical(mask.astype(float), u)
 
 
@@ -65,7 +66,7 @@ class ExclusionCaregiver(BatchCaregiver):
     def choose(self, rows, iteration, word, need):
         memory = self.last[rows, word]
         successes = memory > 0
-        candidates = np.where(successes.any(axis=1, keepdims=True), successes, memory == 0)
+        candidates = np.where(row_any(successes)[:, None], successes, memory == 0)
         return _uniform_among(candidates, self._uniform(rows, iteration))
 
     def observe(self, rows, iteration, word, objects, reward, expression):
@@ -131,7 +132,10 @@ class ATPCaregiver(BatchCaregiver):
     def values(self, rows, word) -> np.ndarray:
         at = self._select(rows)
         expected = self.expectancy[rows, word]
-        prospective = (expected[:, :, None] * self.outcome_object[at]).sum(axis=1)
+        outcome_object = self.outcome_object[at]
+        prospective = expected[:, 0, None] * outcome_object[:, 0]
+        for e in range(1, expected.shape[1]):  # a sum over the short axis, column by column
+            prospective = prospective + expected[:, e, None] * outcome_object[:, e]
         return (self.retrospective[rows, word] * self.scale_r[at, None]
                 + self.kappa * prospective * (self.scale_p[at] ** 2)[:, None])
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from babblelab.mind import rng
+from babblelab.mind.rowwise import row_max, row_min, row_sum
 
 IDEAL = 1.0
 
@@ -55,10 +56,10 @@ def wait_for_need(levels: np.ndarray, stimulus: np.ndarray, decay: np.ndarray, t
     # The tolerance keeps 15.000000000000002 from becoming 16; the check below then
     # adds the one tick back wherever rounding really left m a hair below θ.
     per_need = np.where(target < 0.0, np.inf, np.ceil(np.maximum(exact - 1e-9, 0.0)))
-    ticks = np.minimum(per_need.min(axis=1), max_ticks).astype(np.int64)
+    ticks = np.minimum(row_min(per_need), max_ticks).astype(np.int64)
     after = decayed(levels, ticks, decay)
     m = motivation(after, stimulus)
-    short = np.flatnonzero((m.max(axis=1) < threshold) & (ticks < max_ticks))
+    short = np.flatnonzero((row_max(m) < threshold) & (ticks < max_ticks))
     if len(short):
         ticks[short] += 1
         after[short] = decayed(levels[short], ticks[short], decay)
@@ -91,7 +92,7 @@ def strongest_need(m: np.ndarray, tie_uniform) -> np.ndarray:
     positions to their uniforms, so a batch draws random numbers only where ties occur.
     """
     need = m.argmax(axis=1)
-    ties = (m >= m[np.arange(len(m)), need][:, None]).sum(axis=1) > 1
+    ties = row_sum(m >= m[np.arange(len(m)), need][:, None]) > 1
     if not ties.any():
         return need
     tied = np.flatnonzero(ties)

@@ -100,11 +100,17 @@ def integers(high: int, seed: int, session, counter, purpose: str, lane=0) -> np
 
 
 def categorical(probabilities: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Index drawn from each row of ``probabilities`` (rows, k) with uniforms ``u`` (rows,)."""
-    cumulative = np.cumsum(probabilities, axis=1)
-    scaled = u * cumulative[:, -1]
-    choice = (cumulative <= scaled[:, None]).sum(axis=1)
-    return np.minimum(choice, probabilities.shape[1] - 1)
+    """Index drawn from each row of ``probabilities`` (rows, k; unnormalised is fine) with
+    uniforms ``u`` (rows,): the number of running sums at or below u·total."""
+    from babblelab.mind.rowwise import row_sum
+
+    scaled = u * row_sum(probabilities)
+    running = probabilities[:, 0].copy()
+    choice = (running <= scaled).astype(np.int64)
+    for j in range(1, probabilities.shape[1] - 1):  # column by column: see mind/rowwise.py
+        running += probabilities[:, j]
+        choice += running <= scaled
+    return choice
 
 
 def normal(seed: int, session, counter, purpose: str, lane=0) -> np.ndarray:

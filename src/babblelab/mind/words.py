@@ -13,6 +13,7 @@ import numpy as np
 from scipy import special
 
 from babblelab.mind import rng
+from babblelab.mind.rowwise import row_max, row_sum
 
 _THOMPSON_GRID = np.linspace(0.0, 1.0, 513)
 
@@ -41,8 +42,8 @@ class WordValues:
 
 
 def _uniform_over_best(scores: np.ndarray) -> np.ndarray:
-    best = scores >= scores.max(axis=1, keepdims=True)
-    return best / best.sum(axis=1, keepdims=True)
+    best = scores >= row_max(scores)[:, None]
+    return best / row_sum(best)[:, None]
 
 
 def greedy_probabilities(q: np.ndarray) -> np.ndarray:
@@ -56,8 +57,8 @@ def epsilon_greedy_probabilities(q: np.ndarray, epsilon: float) -> np.ndarray:
 
 def softmax_probabilities(q: np.ndarray, temperature: float) -> np.ndarray:
     z = q / temperature
-    z = np.exp(z - z.max(axis=1, keepdims=True))
-    return z / z.sum(axis=1, keepdims=True)
+    z = np.exp(z - row_max(z)[:, None])
+    return z / row_sum(z)[:, None]
 
 
 def ucb1_scores(q: np.ndarray, pulls: np.ndarray, c: float) -> np.ndarray:
@@ -129,7 +130,10 @@ def _thompson_draw(values, rows, need, streams, iteration):
 def update(values: WordValues, rows: np.ndarray, need: np.ndarray, word: np.ndarray,
            reward: np.ndarray, alpha: float) -> None:
     """Q[h, w] ← Q[h, w] + α(r − Q[h, w]), plus the counts UCB1 and Thompson use."""
-    q = values.q[rows, need, word]
-    values.q[rows, need, word] = q + alpha * (reward - q)
-    values.pulls[rows, need, word] += 1
-    values.wins[rows, need, word] += reward > 0
+    # One flat index serves all three tables (cheaper than three 3-D fancy indexings).
+    flat = np.ravel_multi_index((rows, need, word), values.q.shape)
+    q_flat, pulls_flat, wins_flat = values.q.reshape(-1), values.pulls.reshape(-1), values.wins.reshape(-1)
+    q = q_flat[flat]
+    q_flat[flat] = q + alpha * (reward - q)
+    pulls_flat[flat] += 1
+    wins_flat[flat] += reward > 0
