@@ -100,7 +100,7 @@ def main() -> None:
     run, seconds = timed_power(design, args.n, args.workers)
     table = power.power_table(run)[0]["tests"]
     small = power.PowerDesign(**{**design.__dict__, "studies": args.baseline_studies})
-    _, one_seconds = timed_power(small, args.n, 1)
+    one_run, one_seconds = timed_power(small, args.n, 1)
     one_scaled = one_seconds * args.studies / args.baseline_studies
     sessions = 2 * args.studies * args.n
     print(json.dumps({
@@ -110,6 +110,7 @@ def main() -> None:
                      "sessions": sessions, "session_iterations": sessions * args.iterations, "caregiver": "atp",
                      "perception": "symbolic", "policy": design.study.policy.name, "tests": run.pvalues[args.n].__len__()},
         "wall_seconds": seconds,
+        "cpu_seconds_all_workers": run.cpu_seconds,
         "studies_per_second": args.studies / seconds,
         "workers": run.workers,
         "backend": run.backend,
@@ -117,7 +118,8 @@ def main() -> None:
         "meets_target": seconds <= 30,
         "baseline_one_worker": {"name": "same code, one worker in this process, scaled from a subset",
                                 "studies_run": args.baseline_studies, "wall_seconds_run": one_seconds,
-                                "wall_seconds_scaled": one_scaled},
+                                "wall_seconds_scaled": one_scaled,
+                                "cpu_seconds_run": one_run.cpu_seconds},
         "speedup_vs_one_worker": one_scaled / seconds,
         "baseline_reference_stats_loop": {"name": "per-study loop over analysis.stats.welch_t, mann_whitney "
                                                   "(n_resamples=99) and survival.logrank",

@@ -241,6 +241,8 @@ def test_bootstrap_is_included_only_when_asked(capsys):
     (["--caregiver", "telepath"], "unknown caregiver"),
     (["--alpha", "1.5"], "--alpha"),
     (["--studies", "0"], "--studies"),
+    (["--target", "80"], "--target"),
+    (["--workers", "0"], "--workers"),
     (["--config", "studies/heikkinen-2024.toml"], "--dot and --nondot"),
     (["--dot", "nondot"], "--dot"),
 ])

@@ -71,6 +71,8 @@ def run(args) -> int:
     n_values = parse_n_values(args.n)
     if args.workers is not None and args.workers < 1:
         raise UserError("--workers must be at least 1")
+    if not 0 < args.target <= 1:
+        raise UserError(f"--target {args.target}: a power between 0 and 1")
     study = load_config(args)
     dot, nondot = condition_pair(study, args.dot, args.nondot)
     design = PowerDesign(study, dot, nondot, args.caregiver, parse_params(args.caregiver_param), args.perception,

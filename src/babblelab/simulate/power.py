@@ -621,7 +621,7 @@ def plot_power(result: dict, stem) -> list:
                  label=f"target power {inputs['target_power']:g}")
     axes.axhline(inputs["alpha"], color="grey", linestyle="-", linewidth=0.6, alpha=0.6, label=f"alpha {inputs['alpha']:g}")
     axes.set_ylim(0, 1.02)
-    axes.set_xlabel("N per group")
+    axes.set_xlabel("N per group (bars: ±1.96 Monte Carlo standard errors)")
     axes.set_ylabel("power (share of studies with p < alpha)")
     axes.set_title(f"SIMULATED: power of DOT vs non-DOT tests\ncaregiver {inputs['caregiver']}, policy {inputs['policy']}, "
                    f"{inputs['studies']} studies per N, alpha {inputs['alpha']:g}", fontsize=10)
