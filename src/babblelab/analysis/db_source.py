@@ -39,20 +39,29 @@ def load_database(url: str, study: str | None = None) -> load.StudyData:
     engine = _open_existing(url)
     try:
         slug = _choose_study(engine, study, url)
-        real, _meta = build_records(engine, slug, pilot=False)
-        pilot, _meta = build_records(engine, slug, pilot=True)
+        data = study_tables(engine, slug, source=_shown(url))
     except SQLAlchemyError as error:
         raise UserError(f"cannot read {_shown(url)} as a BabbleLab database: {_first_line(error)}") from None
     finally:
         engine.dispose()
-    records = real + pilot
-    if not records:
+    if data.sessions.empty:
         raise UserError(f"study {slug!r} in {_shown(url)} has no sessions yet")
+    return data
+
+
+def study_tables(engine: Engine, slug: str, source: str = "database") -> load.StudyData:
+    """The export tables of one study (real sessions, then pilot ones), from an open engine.
+
+    Also what the dashboard's study plots are computed from, so they match ``analyze``.
+    """
+    real, _meta = build_records(engine, slug, pilot=False)
+    pilot, _meta = build_records(engine, slug, pilot=True)
+    records = real + pilot
     data = load.StudyData(
         sessions=_table(records, _session_rows, export.SESSION_COLUMNS, "sessions.csv"),
         trials=_table(records, _trial_rows, export.TRIAL_COLUMNS, "trials.csv"),
         questionnaires=_table(records, _questionnaire_rows, export.QUESTIONNAIRE_COLUMNS, "questionnaires.csv"),
-        source=_shown(url),
+        source=source,
         study=slug,
     )
     return load._check_links(data)

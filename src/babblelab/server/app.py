@@ -22,7 +22,7 @@ from sqlalchemy import Engine
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Receive, Scope, Send
 
-from babblelab.server import admin, audio
+from babblelab.server import admin, audio, dashboard
 from babblelab.server.live import DEFAULT_MAX_IMAGE_BYTES, ApiError, LiveService
 from babblelab.server.schemas import (
     ErrorResponse,
@@ -73,6 +73,7 @@ def create_app(db_url: str | None = None, *, engine: Engine | None = None,
     _participant_routes(app, service)
     _websocket_route(app, service, max_image_bytes)
     app.include_router(admin.router(service))
+    app.include_router(dashboard.router(service))
     app.include_router(audio.router(audio_dir))
     _static_routes(app, Path(static_dir) if static_dir else STATIC_APP_DIR)
     return app

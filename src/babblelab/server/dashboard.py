@@ -1,0 +1,374 @@
+"""Experimenter dashboard API: studies, sessions, a session's live robot state, study plots, live updates.
+
+Every route needs the admin login (bearer token or the HttpOnly cookie of ``/api/admin/login``);
+routes live under ``/api/admin/`` so the browser sends that cookie, whose path is ``/api/admin``.
+
+**Live updates: server-sent events** (``GET /api/admin/dashboard/stream``). The page only listens,
+so a one-way channel is enough; ``EventSource`` reconnects by itself and resends the last
+``id:`` it saw as ``Last-Event-ID``, and it carries the login cookie (it cannot set headers, but
+it needs none). Each message's id is the database's event id, so a reconnect resumes where it
+left off. The stream learns of changes by polling the events table (one indexed query every
+``POLL_SECONDS``), not from in-process hooks: a participant may be served by another process on
+the same PostgreSQL, and the server keeps no state it cannot rebuild from the database.
+A message names what changed; the page then fetches the views it shows (the JSON endpoints
+below), so a missed message costs at most a stale view until the next one.
+
+Everything computed here (replayed robot state, study plots) is cached by the newest event id it
+was built from, so refetches by several open dashboards cost one computation per change.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+import threading
+from collections import OrderedDict
+from collections.abc import AsyncIterator, Callable
+from typing import Any
+
+from fastapi import APIRouter, Depends, Header, Query, Request
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import StreamingResponse
+from fastapi.security import HTTPAuthorizationCredentials
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session as DBSession
+
+from babblelab.errors import UserError
+from babblelab.server.admin import ADMIN_ERRORS, COOKIE, admin_bearer
+from babblelab.server.live import ApiError, LiveService
+from babblelab.session import Event, Session
+from babblelab.store import repo
+from babblelab.store.models import EventRow, SessionRow, StudyRow
+
+POLL_SECONDS = 0.5
+HEARTBEAT_SECONDS = 15.0
+# On PostgreSQL event ids are taken at insert time, so a transaction may commit an id lower
+# than one already seen; re-reading this many ids back catches such late commits.
+LOOKBACK_IDS = 1000
+LAST_EXPRESSIONS = 8
+MAX_CHANGES = 200  # per message; more means "many", and the page refetches its whole view anyway
+
+
+def router(service: LiveService) -> APIRouter:
+    """The dashboard routes on ``service`` (what ``create_app`` builds)."""
+    api = APIRouter(prefix="/api/admin/dashboard", tags=["dashboard"], responses=ADMIN_ERRORS)
+    admin = admin_required(service)
+    cache = ResultCache()
+
+    @api.get("/studies")
+    def studies(_: str = Depends(admin)) -> list[dict[str, Any]]:
+        """Every study with its session counts (total, running, finished, pilot) and conditions."""
+        return _read(service, study_list)
+
+    @api.get("/studies/{slug}/sessions")
+    def sessions(slug: str, _: str = Depends(admin)) -> dict[str, Any]:
+        """A study's sessions, oldest first: status, condition, feedback, iteration, pilot flag."""
+        return _read(service, lambda db: session_list(db, _study(db, slug)))
+
+    @api.get("/sessions/{session_id}/live")
+    def live(session_id: str, _: str = Depends(admin)) -> dict[str, Any]:
+        """A session's robot as replayed from its events: levels, Q per need, MAR, expressions, prompt."""
+        return live_view(service, cache, session_id)
+
+    @api.get("/studies/{slug}/plots")
+    def plots(slug: str, include_pilot: bool = Query(False), _: str = Depends(admin)) -> dict[str, Any]:
+        """Fig. 3 (MAR per condition) and Fig. 4 (SAM mean ± SE) over the study's finished sessions."""
+        return study_plots(service, cache, slug, include_pilot)
+
+    @api.get("/stream", response_class=StreamingResponse,
+             responses={200: {"content": {"text/event-stream": {}}, "description": "Server-sent events."}})
+    async def stream(request: Request, since: int | None = Query(None, ge=0,
+                     description="Last event id the page has seen (default: now)."),
+                     last_event_id: str | None = Header(None), _: str = Depends(admin)) -> StreamingResponse:
+        """Server-sent events: ``change`` messages naming the sessions (and studies) with new events."""
+        cursor = _start_cursor(since, last_event_id)
+        if cursor is None:
+            cursor = await run_in_threadpool(_read, service, newest_event_id)
+        headers = {"Cache-Control": "no-store", "X-Accel-Buffering": "no"}
+        return StreamingResponse(change_stream(service, request, cursor), media_type="text/event-stream",
+                                 headers=headers)
+
+    return api
+
+
+# Admin login -----------------------------------------------------------------------------------
+
+def admin_required(service: LiveService) -> Callable[..., str]:
+    """The admin check of ``server/admin.py``, on the same bearer scheme, cookie and token table.
+
+    (admin.py builds its check inside its router factory, so it cannot be imported; this is
+    the same rule: a bearer header or the login cookie, naming an unexpired admin token.
+    Participant tokens live in another table and are refused like any stranger's.)
+    """
+
+    def admin_token(request: Request, credentials: HTTPAuthorizationCredentials | None = Depends(admin_bearer)) -> str:
+        token = credentials.credentials if credentials else request.cookies.get(COOKIE, "")
+        if not token:
+            raise ApiError(401, "admin login required")
+        with service.read() as db, db.begin():
+            if repo.admin_by_token(db, token) is None:
+                raise ApiError(401, "admin login required (token unknown or expired)")
+        return token
+
+    return admin_token
+
+
+def _read(service: LiveService, query: Callable[[DBSession], Any]) -> Any:
+    with service.read() as db, db.begin():
+        return query(db)
+
+
+def _study(db: DBSession, slug: str) -> StudyRow:
+    row = repo.study_by_slug(db, slug)
+    if row is None:
+        raise ApiError(404, f"no study {slug!r}")
+    return row
+
+
+# Studies and sessions --------------------------------------------------------------------------
+# (Read-only queries of the dashboard's own; the repository layer keeps the ones that write.)
+
+def _finished_ids(db: DBSession, session_ids: list[str]) -> set[str]:
+    """Sessions whose trials are over (a ``session_ended`` event), whatever their row status says."""
+    if not session_ids:
+        return set()
+    query = select(EventRow.session_id).where(EventRow.type == "session_ended", EventRow.session_id.in_(session_ids))
+    return set(db.scalars(query))
+
+
+def study_list(db: DBSession) -> list[dict[str, Any]]:
+    rows = repo.list_studies(db)
+    counts = {(study_id, pilot): n for study_id, pilot, n in db.execute(
+        select(SessionRow.study_id, SessionRow.pilot, func.count()).group_by(SessionRow.study_id, SessionRow.pilot))}
+    finished = {study_id: n for study_id, n in db.execute(
+        select(SessionRow.study_id, func.count(func.distinct(SessionRow.id)))
+        .join(EventRow, EventRow.session_id == SessionRow.id)
+        .where(EventRow.type == "session_ended").group_by(SessionRow.study_id))}
+    out = []
+    for row in rows:
+        real, pilot = counts.get((row.id, False), 0), counts.get((row.id, True), 0)
+        done = finished.get(row.id, 0)
+        out.append({"slug": row.slug, "title": row.title, "created_at": row.created_at.isoformat(),
+                    "conditions": [c["name"] for c in row.config_json.get("conditions", [])],
+                    "sessions": real + pilot, "pilot": pilot, "finished": done, "running": real + pilot - done})
+    return out
+
+
+def session_list(db: DBSession, study_row: StudyRow) -> dict[str, Any]:
+    rows = repo.sessions_of_study(db, study_row.id, include_pilot=True)
+    ids = [row.id for row in rows]
+    iterations = {session_id: n for session_id, n in db.execute(
+        select(EventRow.session_id, func.count()).where(EventRow.type == "outcome", EventRow.session_id.in_(ids))
+        .group_by(EventRow.session_id))} if ids else {}
+    finished = _finished_ids(db, ids)
+    feedback = {c["name"]: c.get("feedback") for c in study_row.config_json.get("conditions", [])}
+    return {
+        "study": study_row.slug, "title": study_row.title,
+        "sessions": [{
+            "session_id": row.id, "participant": row.participant_id, "condition": row.condition,
+            "feedback": feedback.get(row.condition), "pilot": row.pilot, "status": row.status,
+            "finished": row.id in finished, "iteration": int(iterations.get(row.id, 0)),
+            "created_at": row.created_at.isoformat(),
+            "ended_at": row.ended_at.isoformat() if row.ended_at else None,
+        } for row in rows],
+    }
+
+
+# Live session view -----------------------------------------------------------------------------
+
+def live_view(service: LiveService, cache: "ResultCache", session_id: str) -> dict[str, Any]:
+    with service.read() as db, db.begin():
+        row = repo.session_by_id(db, session_id)
+        if row is None:
+            raise ApiError(404, f"no session {session_id!r}")
+        newest = db.scalar(select(func.max(EventRow.id)).where(EventRow.session_id == session_id)) or 0
+        hit = cache.get(("live", session_id, newest))
+        if hit is not None:
+            return hit
+        study_row = repo.study_by_id(db, row.study_id)
+        study = service.study_of(study_row)
+        events = repo.events_of(db, row.id)
+        images = repo.images_for(db, events)
+        summary = {"session_id": row.id, "participant": row.participant_id, "condition": row.condition,
+                   "pilot": row.pilot, "status": row.status, "study": study_row.slug}
+    replayed = Session.replay(study, [Event(e.seq, e.type, e.data) for e in events], images=images)
+    view = {**summary, **robot_view(replayed, [Event(e.seq, e.type, e.data) for e in events]),
+            "last_event_id": int(newest)}
+    cache.put(("live", session_id, newest), view)
+    return view
+
+
+def robot_view(replayed: Session, events: list[Event]) -> dict[str, Any]:
+    """What the live view draws, from the replayed robot (its own snapshot) and the event log."""
+    snap = replayed.snapshot()
+    needs = list(snap["levels"])
+    prompt = None
+    if snap["prompt"] is not None:
+        need = next((e.data["need"] for e in reversed(events) if e.type == "need_expressed"), None)
+        prompt = {**snap["prompt"], "need": need}
+    return {
+        "needs": needs, "vocabulary": list(snap["vocabulary"]),
+        "levels": [float(snap["levels"][n]) for n in needs],
+        "q": [[float(v) for v in snap["q"][n]] for n in needs],  # rows: needs, columns: vocabulary
+        "mar": [float(m) for m in snap["mar"]], "rewards": [int(r) for r in snap["rewards"]],
+        "iteration": len(snap["mar"]), "prompt": prompt, "ended": bool(snap["ended"]),
+        "end_reason": snap["end_reason"], "policy": snap["policy"], "perception": snap["perception"],
+        "expressions": last_trials(events, LAST_EXPRESSIONS),
+    }
+
+
+def last_trials(events: list[Event], count: int) -> list[dict[str, Any]]:
+    """The last ``count`` finished trials, newest first: need, word, object given, reward, expression."""
+    trials, current = [], {}
+    for event in events:
+        if event.type == "need_expressed":
+            current = {"iteration": event.data["iteration"], "need": event.data["need"]}
+        elif event.type == "babbled":
+            current["word"] = event.data["word"]
+        elif event.type == "object_given":
+            current["object"] = event.data["object"]
+        elif event.type == "outcome":
+            trials.append({**current, "reward": event.data["reward"], "expression": event.data["expression"]})
+    return trials[::-1][:count]
+
+
+# Study plots -----------------------------------------------------------------------------------
+
+def study_plots(service: LiveService, cache: "ResultCache", slug: str, include_pilot: bool) -> dict[str, Any]:
+    """Fig. 3 and Fig. 4 data over the finished sessions, from the same tables ``analyze`` reads."""
+    from babblelab.analysis import metrics
+    from babblelab.analysis.db_source import study_tables
+    from babblelab.analysis.load import select_sessions
+
+    with service.read() as db, db.begin():
+        study_row = _study(db, slug)
+        newest = db.scalar(select(func.max(EventRow.id)).join(SessionRow, SessionRow.id == EventRow.session_id)
+                           .where(SessionRow.study_id == study_row.id)) or 0
+    key = ("plots", slug, include_pilot, newest)
+    hit = cache.get(key)
+    if hit is not None:
+        return hit
+    data = study_tables(service.engine, slug)
+    finished = data.sessions["end_reason"] != "running"
+    out: dict[str, Any] = {"study": slug, "include_pilot": include_pilot, "last_event_id": int(newest),
+                           "running_excluded": int((~finished).sum()), "fig3": {}, "fig4": {}, "sessions": 0}
+    try:
+        chosen = select_sessions(data, include_pilot=include_pilot, include_simulated=True)
+    except UserError:  # nothing left (no sessions yet, or only pilot ones)
+        cache.put(key, out)
+        return out
+    sessions = chosen.sessions[chosen.sessions["end_reason"] != "running"]
+    keep = set(sessions["session"])
+    trials = chosen.trials[chosen.trials["session"].isin(keep)]
+    answers = chosen.questionnaires[chosen.questionnaires["session"].isin(keep)]
+    out["sessions"] = len(sessions)
+    if len(sessions):
+        out["fig3"] = _clean(metrics.mar_curves(trials, sessions))
+        out["fig4"] = {group: {dim: _summary(s) for dim, s in dims.items()}
+                       for group, dims in metrics.sam_summary(answers, sessions).items()}
+    cache.put(key, out)
+    return out
+
+
+def _summary(summary: Any) -> dict[str, Any]:
+    return {"n": summary.n, "mean": _number(summary.mean), "sd": _number(summary.sd), "se": _number(summary.se)}
+
+
+def _number(value: float) -> float | None:
+    return None if value is None or math.isnan(value) else float(value)  # JSON has no NaN
+
+
+def _clean(curves: dict[str, dict[str, list]]) -> dict[str, dict[str, list]]:
+    return {name: {k: [_number(v) if isinstance(v, float) else v for v in values] for k, values in curve.items()}
+            for name, curve in curves.items()}
+
+
+class ResultCache:
+    """A small LRU of computed views, keyed by the newest event id they saw (so never stale)."""
+
+    def __init__(self, capacity: int = 256):
+        self._items: OrderedDict[tuple, Any] = OrderedDict()
+        self._lock = threading.Lock()
+        self._capacity = capacity
+
+    def get(self, key: tuple) -> Any:
+        with self._lock:
+            if key in self._items:
+                self._items.move_to_end(key)
+                return self._items[key]
+        return None
+
+    def put(self, key: tuple, value: Any) -> None:
+        with self._lock:
+            self._items[key] = value
+            while len(self._items) > self._capacity:
+                self._items.popitem(last=False)
+
+
+# Live updates ----------------------------------------------------------------------------------
+
+def _start_cursor(since: int | None, last_event_id: str | None) -> int | None:
+    """``Last-Event-ID`` (an EventSource reconnecting) wins over ``?since=``; neither means "from now"."""
+    if last_event_id is not None:
+        if not last_event_id.strip().isdigit():
+            raise ApiError(422, "Last-Event-ID must be a non-negative event id")
+        return int(last_event_id)
+    return since
+
+
+def newest_event_id(db: DBSession) -> int:
+    return int(db.scalar(select(func.max(EventRow.id))) or 0)
+
+
+class ChangeWatcher:
+    """Which sessions got events since the last look; remembers each session's newest seq."""
+
+    def __init__(self, cursor: int):
+        self.cursor = cursor
+        self.seen: dict[str, int] = {}
+        self.primed = False
+
+    def poll(self, db: DBSession) -> list[dict[str, Any]]:
+        floor = max(0, self.cursor - LOOKBACK_IDS)
+        rows = db.execute(
+            select(EventRow.session_id, func.max(EventRow.seq), func.max(EventRow.id), SessionRow.status,
+                   SessionRow.condition, StudyRow.slug)
+            .join(SessionRow, SessionRow.id == EventRow.session_id).join(StudyRow, StudyRow.id == SessionRow.study_id)
+            .where(EventRow.id > floor)
+            .group_by(EventRow.session_id, SessionRow.status, SessionRow.condition, StudyRow.slug)).all()
+        if not self.primed:  # what the page already has: everything up to its cursor
+            self.seen = {r[0]: self._seq_upto(db, r[0]) for r in rows}
+            self.primed = True
+        changed = [r for r in rows if r[1] > self.seen.get(r[0], -1)]
+        self.seen = {r[0]: max(r[1], self.seen.get(r[0], -1)) for r in rows}
+        self.cursor = max([self.cursor, *(int(r[2]) for r in rows)])
+        finished = _finished_ids(db, [r[0] for r in changed])
+        return [{"session_id": r[0], "study": r[5], "condition": r[4], "status": r[3], "last_seq": int(r[1]),
+                 "finished": r[0] in finished} for r in changed[:MAX_CHANGES]]
+
+    def _seq_upto(self, db: DBSession, session_id: str) -> int:
+        value = db.scalar(select(func.max(EventRow.seq))
+                          .where(EventRow.session_id == session_id, EventRow.id <= self.cursor))
+        return -1 if value is None else int(value)
+
+
+def sse(event: str, data: dict[str, Any], event_id: int | None = None) -> str:
+    head = f"id: {event_id}\n" if event_id is not None else ""
+    return f"{head}event: {event}\ndata: {json.dumps(data, separators=(',', ':'))}\n\n"
+
+
+async def change_stream(service: LiveService, request: Request, cursor: int) -> AsyncIterator[str]:
+    watcher = ChangeWatcher(cursor)
+    yield "retry: 2000\n" + sse("hello", {"last_event_id": cursor}, cursor)
+    idle = 0.0
+    while not await request.is_disconnected():
+        changes = await run_in_threadpool(_read, service, watcher.poll)
+        if changes:
+            idle = 0.0
+            yield sse("change", {"last_event_id": watcher.cursor, "changes": changes}, watcher.cursor)
+        elif idle >= HEARTBEAT_SECONDS:  # a comment line keeps proxies from closing an idle stream
+            idle = 0.0
+            yield ": keep-alive\n\n"
+        await asyncio.sleep(POLL_SECONDS)
+        idle += POLL_SECONDS
