@@ -1,12 +1,18 @@
 """Live sessions: the participant operations over the durable event log.
 
-Every operation runs in one database transaction: find the session by its token's hash,
-bring the in-memory engine up to the stored log, act, insert the new events, commit,
-and only then build the reply. The in-memory ``Session`` is a cache of the fold over
-the log; it is taken out of the cache for the duration of an operation (so two threads
-never mutate one object) and put back only after a successful commit. A unique
-violation on (session_id, seq) means another request or process got there first: we
-roll back, reload from the log, and answer from it.
+An operation has three steps:
+1. read: find the session by its token's hash, and its highest stored seq; take the
+   in-memory engine from the cache if it holds exactly that log, else replay the log;
+2. act on the engine, outside any transaction (perception may take tens of ms and a
+   new SIFT robot seconds, which must not hold SQLite's single write lock);
+3. write: in one transaction (group-committed on SQLite), check that the log still ends
+   at the seq read in step 1, insert every event the engine has beyond it, commit, and
+   only then reply.
+The in-memory ``Session`` is therefore a cache of the fold over the log. It is taken out
+of the cache for the duration of an operation (two threads never share one object) and
+put back only after its events are committed. If the log moved on meanwhile (another
+request or process), or the insert hits UNIQUE(session_id, seq), the work is thrown
+away and the operation starts again from the log, answering from it.
 """
 
 from __future__ import annotations
@@ -19,7 +25,7 @@ import secrets
 import threading
 from collections import OrderedDict
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
 from sqlalchemy import Engine
@@ -96,12 +102,21 @@ class SessionCache:
 
 @dataclass
 class Context:
-    """What an operation sees: its open transaction, the session row and the up-to-date engine."""
+    """What an operation sees: the session row (detached), the study and the up-to-date engine."""
 
-    db: DBSession
     row: SessionRow
     study: Study
     engine: Session
+    updates: dict[str, Any] = field(default_factory=dict)  # session-row columns to write with the events
+
+    def update_row(self, **values: Any) -> None:
+        self.updates.update(values)
+        for key, value in values.items():
+            setattr(self.row, key, value)
+
+
+class LogMoved(Exception):
+    """The stored log grew after we read it: redo the operation from the log."""
 
 
 class LiveService:
@@ -136,7 +151,9 @@ class LiveService:
     # Operations -------------------------------------------------------------------------------
 
     def join(self, slug: str, pilot: bool, invite: str | None) -> JoinResponse:
-        def unit(db: DBSession) -> tuple[JoinResponse, str, Session | None]:
+        """Allocate and create the session row, start the robot outside the lock, store its events."""
+
+        def unit(db: DBSession) -> tuple[JoinResponse, SessionRow]:
             study_row = repo.study_by_slug(db, slug, for_update=True)
             if study_row is None:
                 raise ApiError(404, f"no study {slug!r}")
@@ -148,30 +165,29 @@ class LiveService:
                 unfinished = repo.unfinished_session(db, participant.id)
                 if unfinished is not None:  # the personal link reopened: resume, with a fresh token
                     token = repo.resume_token(db, unfinished)
-                    return JoinResponse(session_token=token, session_id=unfinished.id), unfinished.id, None
+                    return JoinResponse(session_token=token, session_id=unfinished.id), unfinished
             else:
                 participant = repo.new_participant(db, study_row, pilot)
             new = repo.open_session(db, study_row, study, participant)
-            engine = Session.start(study, condition=new.row.condition, seed=new.row.seed,
-                                   session_index=new.row.session_index)
-            repo.append_events(db, new.row.id, engine.events)
-            return JoinResponse(session_token=new.token, session_id=new.row.id), new.row.id, engine
+            return JoinResponse(session_token=new.token, session_id=new.row.id), new.row
 
-        reply, session_id, engine = self._retry(lambda: self.writer.run(unit))
-        if engine is not None:
-            self.cache.put(session_id, engine)
+        reply, _row = self._retry(lambda: self.writer.run(unit))
+        # Starting the robot (seconds for a SIFT perceiver) happens in the first operation,
+        # outside the write lock; a session row without events is started there lazily, so a
+        # crash between the two transactions leaves nothing half-made.
+        self.state(reply.session_token)
         return reply
 
     def state(self, token: str) -> SessionState:
-        return self._operate(token, lambda ctx: self._state(ctx), write=False)
+        return self._operate(token, lambda ctx: self._state(ctx))
 
     def consent(self, token: str) -> SessionState:
         def op(ctx: Context) -> SessionState:
             if not _has(ctx.engine, "consent_given"):
-                self._commit_new(ctx, lambda: ctx.engine.consent())
+                ctx.engine.consent()
             return self._state(ctx)
 
-        return self._operate(token, op, write=True)
+        return self._operate(token, op)
 
     def give(self, token: str, request: GiveRequest) -> GiveResponse:
         image = self._decode_image(request.image)  # before any transaction: bad bytes change nothing
@@ -184,26 +200,21 @@ class LiveService:
             # Only a client-measured time is recorded: the server's own clock is in the events' ``at``.
             reaction = request.reaction_time_ms
 
-            def apply() -> None:
-                try:
-                    ctx.engine.give(request.object, iteration=request.iteration, image=image,
-                                    reaction_time_ms=reaction)
-                except (StaleIteration, SessionOver) as error:
-                    raise ApiError(409, str(error)) from None
-                except GiveError as error:  # unknown object, rejected image
-                    raise ApiError(422, str(error)) from None
-
-            new = self._commit_new(ctx, apply, image=image)
+            try:
+                ctx.engine.give(request.object, iteration=request.iteration, image=image, reaction_time_ms=reaction)
+            except (StaleIteration, SessionOver) as error:
+                raise ApiError(409, str(error)) from None
+            except GiveError as error:  # unknown object, rejected image
+                raise ApiError(422, str(error)) from None
             if ctx.engine.ended:
-                ctx.row.ended_at = utcnow()
-                ctx.row.completion_code = secrets.token_hex(4).upper()
-                ctx.row.status = "questionnaire" if _asks_questionnaire(ctx.study) else "done"
+                ctx.update_row(ended_at=utcnow(), completion_code=secrets.token_hex(4).upper(),
+                               status="questionnaire" if _asks_questionnaire(ctx.study) else "done")
             reply = outcome_reply(ctx.engine.events, request.iteration)
             if reply is None:  # the engine broke its contract; refuse rather than guess
-                raise RuntimeError(f"give appended {[e.type for e in new]} without an outcome")
+                raise RuntimeError("give appended no outcome")
             return reply
 
-        return self._operate(token, op, write=True)
+        return self._operate(token, op)
 
     def questionnaire(self, token: str, request: QuestionnaireRequest) -> SessionState:
         def op(ctx: Context) -> SessionState:
@@ -212,56 +223,72 @@ class LiveService:
             if not ctx.engine.ended:
                 raise ApiError(409, "the questionnaire comes after the last trial")
             answers = _questionnaire_answers(ctx.study, request)
-            def apply() -> None:
-                try:
-                    ctx.engine.answer_questionnaire(answers)
-                except QuestionnaireError as error:
-                    raise ApiError(422, str(error)) from None
-
-            self._commit_new(ctx, apply)
-            ctx.row.status = "done"
+            try:
+                ctx.engine.answer_questionnaire(answers)
+            except QuestionnaireError as error:
+                raise ApiError(422, str(error)) from None
+            ctx.update_row(status="done")
             return self._state(ctx)
 
-        return self._operate(token, op, write=True)
+        return self._operate(token, op)
 
     # Machinery --------------------------------------------------------------------------------
 
-    def _operate(self, token: str, op: Callable[[Context], T], write: bool) -> T:
+    def _operate(self, token: str, op: Callable[[Context], T]) -> T:
+        """Read, act, write (see the module docstring); an op that adds no event writes nothing."""
         if not token:
             raise ApiError(401, "missing session token (Authorization: Bearer <token>)")
+        return self._retry(lambda: self._attempt(token, op))
 
-        def unit(db: DBSession) -> tuple[T, str, Session]:
-            found = repo.session_with_last_seq(db, token, for_update=write)
+    def _attempt(self, token: str, op: Callable[[Context], T]) -> T:
+        with self.read() as db, db.begin():
+            found = repo.session_with_last_seq(db, token)
             if found is None:
                 raise ApiError(401, "unknown session token")
             row, last_seq = found
             study = self._study_by_id(db, row.study_id)
             engine = self._load(db, row, study, last_seq)
-            # If op or the commit fails, the engine object may be ahead of the database,
-            # so it is simply not put back: the next request replays the log.
-            return op(Context(db, row, study, engine)), row.id, engine
-
-        def attempt() -> tuple[T, str, Session]:
-            if write:
-                return self.writer.run(unit)
-            with self.read() as db, db.begin():
-                return unit(db)
-
-        result, session_id, engine = self._retry(attempt)
-        # The pictures are in the images table now; keeping them in the cached engine
-        # would only grow memory (a replay reloads them from the database).
+        ctx = Context(row, study, engine)
+        try:
+            result = op(ctx)
+        except Exception:
+            if len(engine.events) == last_seq + 1:  # untouched (every refusal changes nothing): keep it
+                self.cache.put(row.id, engine)
+            raise
+        new = engine.events[last_seq + 1:]
+        if new or ctx.updates:
+            self.writer.run(lambda db: self._persist(db, token, row.id, last_seq, new, engine, ctx.updates))
+        # Pictures are in the images table once committed; the cached engine need not hold them.
         getattr(engine, "images", {}).clear()
-        self.cache.put(session_id, engine)
+        self.cache.put(row.id, engine)
         return result
+
+    def _persist(self, db: DBSession, token: str, session_id: str, last_seq: int, new: list[Event],
+                 engine: Session, updates: dict[str, Any]) -> None:
+        """The write step: append ``new`` only if the log still ends at ``last_seq``."""
+        found = repo.session_with_last_seq(db, token, for_update=True)  # PostgreSQL: lock the session row
+        if found is None:
+            raise ApiError(401, "unknown session token")  # the token was replaced meanwhile
+        row, stored = found
+        if stored != last_seq:
+            raise LogMoved()
+        images = getattr(engine, "images", {})
+        for event in new:
+            view = event.data.get("view") if event.type == "object_given" else None
+            if isinstance(view, dict) and view.get("sha256") in images:
+                repo.store_image(db, view["sha256"], images[view["sha256"]])
+        repo.append_events(db, session_id, new)
+        for key, value in updates.items():
+            setattr(row, key, value)
 
     def _retry(self, attempt: Callable[[], T]) -> T:
         for number in range(ATTEMPTS):
             try:
                 return attempt()
-            except IntegrityError:
+            except (IntegrityError, LogMoved):
                 # Another request or process appended first. Its commit is in the log now;
                 # the next attempt reloads from the log and answers from it.
-                log.info("append conflict, reloading from the log (attempt %d)", number + 1)
+                log.info("the log moved on, redoing from it (attempt %d)", number + 1)
             except OperationalError as error:
                 if not _is_transient(error) or number == ATTEMPTS - 1:
                     raise
@@ -273,21 +300,11 @@ class LiveService:
         cached = self.cache.take(row.id)
         if cached is not None and len(cached.events) == last_seq + 1:
             return cached
+        if last_seq < 0:  # a new session (or one whose start was interrupted): start the robot
+            return Session.start(study, condition=row.condition, seed=row.seed, session_index=row.session_index)
         rows = repo.events_of(db, row.id)
         events = [Event(seq=e.seq, type=e.type, data=e.data) for e in rows]
         return Session.replay(study, events, images=repo.images_for(db, rows))
-
-    def _commit_new(self, ctx: Context, apply: Callable[[], Any], image: bytes | None = None) -> list[Event]:
-        """Run an engine step and stage its new events (and image) in the open transaction."""
-        before = len(ctx.engine.events)
-        apply()
-        new = ctx.engine.events[before:]
-        for event in new:
-            view = event.data.get("view") if event.type == "object_given" else None
-            if image is not None and isinstance(view, dict) and view.get("sha256"):
-                repo.store_image(ctx.db, view["sha256"], image)
-        repo.append_events(ctx.db, ctx.row.id, new)
-        return new
 
     def _check_can_give(self, ctx: Context, request: GiveRequest) -> None:
         if not _has(ctx.engine, "consent_given"):
