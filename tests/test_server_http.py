@@ -296,3 +296,53 @@ def test_word_audio_is_spoken_and_cached(client, tmp_path):
     assert word.status_code == 200 and word.content[:4] == b"RIFF" and len(word.content) > 2000
     assert (tmp_path / "audio" / "words" / "nana.wav").read_bytes() == word.content
     assert client.get("/api/audio/word/NaNa.wav").status_code == 404
+
+
+def test_a_session_row_without_events_starts_lazily_like_a_fresh_robot(client):
+    """A crash between the join's two transactions leaves a row with no events: it must start cleanly."""
+    from babblelab.session import Session
+    from babblelab.store import repo
+    from babblelab.store.db import session_factory
+    from babblelab.study import parse_study
+
+    engine = open_store(client.db_url)
+    with session_factory(engine)() as db, db.begin():
+        study_row = repo.study_by_slug(db, "srv")
+        participant = repo.new_participant(db, study_row, pilot=False)
+        new = repo.open_session(db, study_row, parse_study(study_toml()), participant)
+        condition, seed, index = new.row.condition, new.row.seed, new.row.session_index
+    engine.dispose()
+    state = client.get("/api/session", headers=bearer(new.token)).json()
+    reference = Session.start(parse_study(study_toml()), condition=condition, seed=seed, session_index=index)
+    assert state["prompt"]["word"] == reference.prompt.word
+    assert stored_events(client.db_url, new.row.id) == [(e.seq, e.type, e.data) for e in reference.events]
+
+
+def test_sift_perception_with_camera_images_replays_identically(db_url, tmp_path):
+    import io
+
+    from PIL import Image
+
+    from babblelab.images.render import rendered_view
+
+    toml = study_toml().replace('seed = 11', 'seed = 11\n[perception]\nkind = "sift"')
+    create_study(db_url, toml)
+    app = create_app(db_url, audio_dir=tmp_path / "audio")
+    with TestClient(app) as test_client:
+        body = test_client.post("/api/studies/srv/join").json()
+        headers = bearer(body["session_token"])
+        test_client.post("/api/session/consent", headers=headers, json={})
+        replies = []
+        for iteration, obj in ((1, "cookie"), (2, "teddy")):
+            buffer = io.BytesIO()
+            Image.fromarray(rendered_view(obj, iteration)).resize((256, 256)).save(buffer, format="PNG")
+            response = test_client.post("/api/session/give", headers=headers, json={
+                "iteration": iteration, "object": obj, "image": base64.b64encode(buffer.getvalue()).decode()})
+            assert response.status_code == 200, response.text
+            replies.append(response.json())
+        before = test_client.get("/api/session", headers=headers).json()
+        app.state.service.cache.clear()  # replay from the log, with the stored pictures
+        assert test_client.get("/api/session", headers=headers).json() == before
+        started = [d for _, kind, d in stored_events(db_url, body["session_id"]) if kind == "session_started"][0]
+        assert started["perception"] == "sift"
+    app.state.engine.dispose()
