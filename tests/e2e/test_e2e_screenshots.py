@@ -8,6 +8,7 @@ latest ``need_expressed`` event and gives the right object (or, once, a wrong on
 
 from __future__ import annotations
 
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
@@ -19,34 +20,41 @@ from e2e_support import Participant, keys_by_need, read_session
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
 
 DOT = {"hunger": "happy_arms", "thirst": "head_nod", "curiosity": "antenna_wag"}
-# When to shoot, after the gesture's first frame: near each gesture's most telling pose
-# (arms up; head down; antennas apart; head and antennas down), minus ~0.1 s capture lag.
-SHOOT_AFTER_MS = {"happy_arms": 700, "head_nod": 150, "antenna_wag": 100, "sad": 900}
-DURATION_MS = {"happy_arms": 2400, "head_nod": 1600, "antenna_wag": 2000, "sad": 2600}
+# The moment (after the gesture's first frame) at which each picture is frozen: a peak
+# of the gesture (both arms up; head down; antennas apart; head and antennas down).
+POSE_AT_MS = {"happy_arms": 800, "head_nod": 750, "antenna_wag": 700, "sad": 1300}
 
 
-def shoot_feedback(participant: Participant, key: str, path: Path) -> dict[str, Any]:
-    """Give with ``key``; screenshot at the moment chosen for the expression that comes back."""
+def shoot_feedback(participant: Participant, key: str, path: Path) -> tuple[dict[str, Any], float]:
+    """Give with ``key``; freeze the page's clock at the expression's peak and screenshot it.
+
+    The page runs on Playwright's clock (installed before load, flowing in real time), so
+    pausing it stops requestAnimationFrame: the canvas holds the frame of exactly that
+    moment, whatever the speed of software WebGL. Returns the reply and the frozen time.
+    """
     page = participant.page
     participant.wait_ready(participant.state()["iteration"])
     before = page.evaluate("window.__babblelab.lastFeedbackFrameAt")
     reply = participant.give(key)
     page.wait_for_function("t => window.__babblelab.lastFeedbackFrameAt !== t", arg=before, timeout=20_000)
-    expression = reply["expression"]
-    started = page.evaluate("window.__babblelab.lastFeedbackFrameAt")
-    page.wait_for_function("([t, ms]) => performance.now() - t >= ms", arg=[started, SHOOT_AFTER_MS[expression]])
+    started, elapsed, now = page.evaluate(
+        "() => { const t = window.__babblelab.lastFeedbackFrameAt; return [t, performance.now() - t, Date.now()]; }")
+    target = POSE_AT_MS[reply["expression"]]
+    assert elapsed < target - 100, f"{reply['expression']}: {elapsed:.0f} ms passed before the clock could be paused"
+    page.clock.pause_at(datetime.fromtimestamp((now + target - elapsed) / 1000, tz=timezone.utc))
+    frozen = page.evaluate("t => performance.now() - t", started)
     page.screenshot(path=str(path))
-    # Proof the picture shows the gesture, not the rest pose after it.
-    elapsed = page.evaluate("t => performance.now() - t", started)
-    assert elapsed < DURATION_MS[expression], f"{expression} had ended ({elapsed:.0f} ms) when the screenshot was taken"
+    page.clock.resume()
     assert page.locator(".trial-status").inner_text() == ("The robot is happy." if reply["reward"] > 0 else "The robot is sad.")
-    return reply
+    return reply, frozen
 
 
 def test_screenshots_of_trial_and_expressions(server: Server, context: Any, screenshots: Path) -> None:
     study = server.studies["shots"]
     keys = keys_by_need(study.toml)
-    participant = Participant(context.new_page(), study.slug)
+    page = context.new_page()
+    page.clock.install()  # flows in real time until a screenshot pauses it
+    participant = Participant(page, study.slug)
     participant.open(server.base)
     participant.consent()
     participant.instructions()
@@ -57,6 +65,7 @@ def test_screenshots_of_trial_and_expressions(server: Server, context: Any, scre
 
     wanted = {f"dot-{expression}-{need}" for need, expression in DOT.items()} | {"sad"}
     taken: set[str] = set()
+    moments: dict[str, int] = {}
     for _ in range(20):  # the robot expresses every need long before this
         if taken == wanted:
             break
@@ -67,7 +76,8 @@ def test_screenshots_of_trial_and_expressions(server: Server, context: Any, scre
             key = next(k for n, k in keys.items() if n != need) if name == "sad" else keys[need]
         else:
             key = keys[need]
-        reply = shoot_feedback(participant, key, screenshots / f"{name}.png")
+        reply, frozen = shoot_feedback(participant, key, screenshots / f"{name}.png")
+        moments[name] = round(frozen)
         expected = "sad" if name == "sad" else DOT[need]
         assert reply["expression"] == expected
         if name != "skip":
@@ -75,3 +85,7 @@ def test_screenshots_of_trial_and_expressions(server: Server, context: Any, scre
         participant.wait_after_give(reply)
     (screenshots / "skip.png").unlink(missing_ok=True)
     assert taken == wanted
+    for name in taken:  # the picture shows the pose at the chosen moment of the gesture
+        expression = "sad" if name == "sad" else name.split("-")[1]
+        assert abs(moments[name] - POSE_AT_MS[expression]) < 50, (name, moments[name])
+    print("gesture time (ms) in each screenshot:", moments)
