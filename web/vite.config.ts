@@ -26,6 +26,7 @@ export default defineConfig({
     emptyOutDir: true,
     target: 'es2022',
     chunkSizeWarningLimit: 900,
+    rollupOptions: { input: { main: fromHere('index.html'), dashboard: fromHere('dashboard.html') } },
   },
   plugins: [selfIgnoringOutput()],
   test: { include: ['test/**/*.test.ts'], environment: 'node' },
