@@ -6,12 +6,17 @@ Workload (issue 6): 10,000 simulated studies of 2 × 20 participants × 40 itera
 core of this machine. Target: ≤ 30 s wall.
 
 Baselines, measured in the same run:
-- ``one_worker``: the same code in this process on one core, on ``--baseline-studies`` studies,
-  scaled linearly to the full count (the work is a sum of independent studies);
+- ``one_worker``: the same work with the same code in this process on one core (by default all
+  ``--studies``; a smaller ``--baseline-studies`` is scaled linearly, since the work is a sum of
+  independent studies);
 - ``reference_stats_loop``: the statistics alone, as a per-study loop over
   ``babblelab.analysis.stats.welch_t``, ``.mann_whitney`` (``n_resamples=99``, the fewest that keep
   its BCa interval defined; the p value does not depend on it) and ``survival.logrank``, on
   ``--loop-studies`` studies, scaled, against the vectorised tests on the same data.
+
+On a machine shared with other work the wall times move with the load, so the runs alternate
+(parallel, one worker, parallel, …) ``--repeats`` times and the fastest of each is kept; CPU
+seconds (summed over workers) and the load average are reported alongside.
 
 Prints one JSON object. Not a test: run it with ``.venv/bin/python bench/power.py``.
 """
@@ -89,7 +94,8 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=20, help="participants per group")
     parser.add_argument("--iterations", type=int, default=40, help="fixed iterations per session")
     parser.add_argument("--workers", type=int, default=power.default_workers())
-    parser.add_argument("--baseline-studies", type=int, default=2000, help="studies of the one-worker baseline")
+    parser.add_argument("--baseline-studies", type=int, help="studies of the one-worker baseline (default: --studies)")
+    parser.add_argument("--repeats", type=int, default=1, help="alternating runs of each; the fastest is kept")
     parser.add_argument("--loop-studies", type=int, default=200, help="studies of the reference-loop baseline")
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()
@@ -97,11 +103,16 @@ def main() -> None:
     load_before = os.getloadavg()[0]
     power.run_chunk(design, power.Chunk(args.n, 0, 5))  # warm imports and caches in this process
 
-    run, seconds = timed_power(design, args.n, args.workers)
+    baseline_studies = args.baseline_studies or args.studies
+    small = power.PowerDesign(**{**design.__dict__, "studies": baseline_studies})
+    parallel, single = [], []
+    for _ in range(args.repeats):
+        parallel.append(timed_power(design, args.n, args.workers))
+        single.append(timed_power(small, args.n, 1))
+    run, seconds = min(parallel, key=lambda pair: pair[1])
+    one_run, one_seconds = min(single, key=lambda pair: pair[1])
     table = power.power_table(run)[0]["tests"]
-    small = power.PowerDesign(**{**design.__dict__, "studies": args.baseline_studies})
-    one_run, one_seconds = timed_power(small, args.n, 1)
-    one_scaled = one_seconds * args.studies / args.baseline_studies
+    one_scaled = one_seconds * args.studies / baseline_studies
     sessions = 2 * args.studies * args.n
     print(json.dumps({
         "benchmark": "power",
@@ -110,17 +121,23 @@ def main() -> None:
                      "sessions": sessions, "session_iterations": sessions * args.iterations, "caregiver": "atp",
                      "perception": "symbolic", "policy": design.study.policy.name, "tests": run.pvalues[args.n].__len__()},
         "wall_seconds": seconds,
+        "wall_seconds_all_repeats": [pair[1] for pair in parallel],
         "cpu_seconds_all_workers": run.cpu_seconds,
         "studies_per_second": args.studies / seconds,
         "workers": run.workers,
         "backend": run.backend,
         "target_wall_seconds": 30,
         "meets_target": seconds <= 30,
-        "baseline_one_worker": {"name": "same code, one worker in this process, scaled from a subset",
-                                "studies_run": args.baseline_studies, "wall_seconds_run": one_seconds,
+        "baseline_one_worker": {"name": "same work, same code, one worker in this process"
+                                        + (", scaled from a subset" if baseline_studies != args.studies else ""),
+                                "studies_run": baseline_studies, "wall_seconds_run": one_seconds,
+                                "wall_seconds_all_repeats": [pair[1] for pair in single],
                                 "wall_seconds_scaled": one_scaled,
                                 "cpu_seconds_run": one_run.cpu_seconds},
         "speedup_vs_one_worker": one_scaled / seconds,
+        "same_p_values_as_one_worker": (None if baseline_studies != args.studies else all(
+            np.array_equal(v, one_run.pvalues[args.n][k], equal_nan=True) for k, v in run.pvalues[args.n].items())),
+        "cpu_overhead_of_parallel_run": run.cpu_seconds / (one_run.cpu_seconds * args.studies / baseline_studies),
         "baseline_reference_stats_loop": {"name": "per-study loop over analysis.stats.welch_t, mann_whitney "
                                                   "(n_resamples=99) and survival.logrank",
                                           **stats_comparison(design, args.n, args.loop_studies)},
