@@ -80,5 +80,6 @@ def format_result(result: dict) -> str:
     lines += [f"  {name:>12}: {acc:.3f}" for name, acc in result["per_class"].items()]
     lines.append("confusion (rows: true, columns: predicted) " + " ".join(result["classes"]))
     lines += [f"  {name:>12}: {row}" for name, row in zip(result["classes"], result["confusion"])]
-    lines.append(f"ms per image: median {result['ms_per_image_median']:.2f}, p95 {result['ms_per_image_p95']:.2f}")
+    lines.append(f"ms per image: median {result['ms_per_image_median']:.2f}, p95 {result['ms_per_image_p95']:.2f} "
+                 f"(CPU: median {result['cpu_ms_per_image_median']:.2f}, p95 {result['cpu_ms_per_image_p95']:.2f})")
     return "\n".join(lines)

@@ -64,27 +64,29 @@ def evaluate(images: Mapping[str, Sequence[np.ndarray]], train_per_class: int, s
     train, test = split_train_test(images, train_per_class, seed)
     study = _ClassStudy(needs=list(classes), objects=[_Object(c, c) for c in classes])
     robot = SiftPerceiver(study, np.array([0]), seed, params)
-    timings: list[float] = []
+    timings: list[tuple[float, float]] = []  # (wall, CPU of this thread) seconds per image
     for k in range(train_per_class):
         for c, name in enumerate(classes):
             ris = np.eye(len(classes))[c][None]
-            start = time.perf_counter()
+            start = (time.perf_counter(), time.thread_time())
             robot.observe(np.array([0]), np.array([c]), [train[name][k]], ris)
-            timings.append(time.perf_counter() - start)
+            timings.append((time.perf_counter() - start[0], time.thread_time() - start[1]))
     confusion = np.zeros((len(classes), len(classes) + 1), np.int64)  # last column: not informed
     for c, name in enumerate(classes):
         for view in test[name]:
-            start = time.perf_counter()
+            start = (time.perf_counter(), time.thread_time())
             predicted = int(robot.classify(np.array([0]), [view])[0])
-            timings.append(time.perf_counter() - start)
+            timings.append((time.perf_counter() - start[0], time.thread_time() - start[1]))
             confusion[c, predicted] += 1  # -1 lands in the last column
     return _summary(classes, confusion, train_per_class, timings)
 
 
-def _summary(classes: list[str], confusion: np.ndarray, train_per_class: int, timings: list[float]) -> dict:
+def _summary(classes: list[str], confusion: np.ndarray, train_per_class: int,
+             timings: list[tuple[float, float]]) -> dict:
     totals = confusion.sum(axis=1)
     correct = np.diag(confusion[:, : len(classes)])
-    ms = np.asarray(timings) * 1000.0
+    ms = np.asarray(timings).reshape(-1, 2) * 1000.0
+    wall, cpu = ms[:, 0], ms[:, 1]
     return {
         "perceiver": "sift",
         "classes": classes,
@@ -94,8 +96,12 @@ def _summary(classes: list[str], confusion: np.ndarray, train_per_class: int, ti
         "not_informed": {name: int(confusion[c, -1]) for c, name in enumerate(classes)},
         "train_per_class": train_per_class,
         "test_images": int(totals.sum()),
-        "ms_per_image_median": float(np.median(ms)) if len(ms) else None,
-        "ms_per_image_p95": float(np.percentile(ms, 95)) if len(ms) else None,
+        # Per image: SIFT + VF + prediction (+ learning for the training images). Wall clock;
+        # the cpu_ figures count this thread's CPU only, so they hold up on a busy machine.
+        "ms_per_image_median": float(np.median(wall)) if len(wall) else None,
+        "ms_per_image_p95": float(np.percentile(wall, 95)) if len(wall) else None,
+        "cpu_ms_per_image_median": float(np.median(cpu)) if len(cpu) else None,
+        "cpu_ms_per_image_p95": float(np.percentile(cpu, 95)) if len(cpu) else None,
     }
 
 

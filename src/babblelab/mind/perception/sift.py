@@ -33,9 +33,10 @@ class PerceptionParams:
 
     sift: SiftParams = field(default_factory=SiftParams)
     som: SomParams = field(default_factory=SomParams)
-    learning_rate: float = 0.1
-    """Widrow–Hoff ε. |VF|² ≈ 1.09, so one step removes about a tenth of the error on the view
-    just seen: slow enough that the latest view does not overwrite what earlier ones taught."""
+    learning_rate: float = 0.3
+    """Widrow–Hoff ε. |VF|² ≈ 1.09, so one step removes about a third of the error on the view
+    just seen: fast enough that s_i grows within a few trials, slow enough that the latest view
+    does not overwrite what earlier ones taught."""
     weight_init_scale: float = 0.01
 
     @classmethod
