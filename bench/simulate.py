@@ -21,6 +21,7 @@ import numpy as np  # noqa: E402
 
 from babblelab.caregivers import load_caregiver  # noqa: E402
 from babblelab.simulate.batch import run_batch  # noqa: E402
+from babblelab.simulate.run import simulate  # noqa: E402
 from babblelab.simulate.stepwise import drive_session  # noqa: E402
 from babblelab.study import default_study  # noqa: E402
 
@@ -32,12 +33,12 @@ def _timed(work):
 
 
 def batched(study, sessions: int, repeats: int) -> dict:
+    """The simulator's own path (``simulate``: chunked batches), best CPU time of ``repeats``."""
     best = None
     for _ in range(repeats):
-        result, wall, cpu = _timed(lambda: run_batch(study, "dot", load_caregiver("atp"), 1, np.arange(sessions)))
-        iterations = int(result.iterations.sum())
+        run, wall, cpu = _timed(lambda: simulate(study, "atp", ["dot"], sessions, seed=1))
         if best is None or cpu < best["cpu_seconds"]:
-            best = {"sessions": sessions, "iterations": iterations, "wall_seconds": wall, "cpu_seconds": cpu}
+            best = {"sessions": sessions, "iterations": run.iterations, "wall_seconds": wall, "cpu_seconds": cpu}
     best["iterations_per_second"] = best["iterations"] / best["cpu_seconds"]
     return best
 

@@ -8,6 +8,9 @@ Words are two syllables, reduplicated ("nana") or variegated ("wada").
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from functools import lru_cache
+
 import numpy as np
 
 from babblelab.mind import rng
@@ -25,6 +28,7 @@ _VOWEL_WEIGHTS = {
 REDUPLICATED_SHARE = 0.5
 
 
+@lru_cache(maxsize=1)
 def syllable_table() -> tuple[tuple[str, ...], np.ndarray]:
     """All CV syllables and their babbling probabilities (consonants equiprobable)."""
     syllables, weights = [], []
@@ -64,23 +68,49 @@ def _first_distinct(codes: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarra
     return picked, enough
 
 
-def vocabularies(size: int, seed: int, sessions) -> list[tuple[str, ...]]:
+class Vocabularies(Sequence):
+    """One vocabulary (a tuple of words) per session, spelled out only when asked for.
+
+    A batch of ten thousand robots needs the words' indices, not their strings; the strings
+    matter only for the events and exports of the sessions someone looks at.
+    """
+
+    def __init__(self, codes: np.ndarray | None = None, fixed: tuple[str, ...] | None = None, count: int = 0):
+        self._codes, self._fixed = codes, fixed
+        self._count = len(codes) if codes is not None else count
+
+    def __len__(self) -> int:
+        return self._count
+
+    def __getitem__(self, row):
+        if isinstance(row, slice):
+            return [self[i] for i in range(*row.indices(self._count))]
+        if not -self._count <= row < self._count:
+            raise IndexError(row)
+        if self._fixed is not None:
+            return self._fixed
+        syllables, _ = syllable_table()
+        return tuple(syllables[c // len(syllables)] + syllables[c % len(syllables)] for c in self._codes[row].tolist())
+
+    @classmethod
+    def repeated(cls, words: tuple[str, ...], count: int) -> "Vocabularies":
+        return cls(fixed=tuple(words), count=count)
+
+
+def vocabularies(size: int, seed: int, sessions) -> Vocabularies:
     """``size`` distinct two-syllable words per session, a pure function of (seed, session).
 
     Words are the first ``size`` distinct candidates in lane order, so a session's
     vocabulary does not depend on which other sessions are drawn with it.
     """
     sessions = np.atleast_1d(np.asarray(sessions, dtype=np.int64))
-    syllables, _ = syllable_table()
     codes = np.zeros((len(sessions), size), dtype=np.int64)
     pending, lanes = np.arange(len(sessions)), 3 * size
     while len(pending):  # a row short of distinct words draws again with more lanes
         picked, enough = _first_distinct(_candidate_codes(seed, sessions[pending], np.arange(lanes)), size)
         codes[pending[enough]] = picked[enough]
         pending, lanes = pending[~enough], lanes * 2
-    table = np.asarray(syllables, dtype=object)
-    words = table[codes // len(syllables)] + table[codes % len(syllables)]
-    return [tuple(row) for row in words.tolist()]
+    return Vocabularies(codes)
 
 
 def vocabulary(size: int, seed: int, session: int) -> tuple[str, ...]:

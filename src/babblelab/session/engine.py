@@ -15,7 +15,7 @@ import numpy as np
 
 from babblelab.mind import feedback, motivation, rng, words
 from babblelab.mind.perception import make_perceiver
-from babblelab.mind.phonology import vocabularies
+from babblelab.mind.phonology import Vocabularies, vocabularies
 from babblelab.session.metrics import mar_at
 
 END_REASONS = ("", "converged", "needs_fulfilled", "max_iterations", "abandoned")
@@ -83,12 +83,12 @@ class Robot:
         self.perceiver = make_perceiver(self.perception, study, self.sessions, self.seed)
         self.streams = rng.Streams(self.seed, self.sessions)
 
-    def _draw_vocabulary(self) -> list[tuple[str, ...]]:
+    def _draw_vocabulary(self) -> Vocabularies:
         spec = self.study.vocabulary
         if spec.words:
-            return [tuple(spec.words)] * len(self.sessions)
+            return Vocabularies.repeated(tuple(spec.words), len(self.sessions))
         if spec.seed is not None:
-            return vocabularies(spec.size, spec.seed, [0]) * len(self.sessions)
+            return Vocabularies.repeated(vocabularies(spec.size, spec.seed, [0])[0], len(self.sessions))
         return vocabularies(spec.size, self.seed, self.sessions)
 
     @property

@@ -81,12 +81,20 @@ class BatchResult:
         return [Event(seq, kind, data) for seq, (kind, data) in enumerate(zip(types, log))]
 
 
-def _empty_trials(steps: int, n: int) -> dict:
-    trials = {name: np.full((steps, n), -1, dtype=np.int64) for name in _TRIAL_FIELDS}
-    for name in ("p_word", "mar"):
-        trials[name] = np.full((steps, n), np.nan)
-    trials["reward"][:] = 0
-    trials["end_reason"][:] = 0
+# Small integer types keep the record (T × S per field) cheap to write and to hold.
+_FIELD_TYPES = {"iteration": np.int32, "ticks": np.int32, "view_seed": np.int64, "p_word": np.float64,
+                "mar": np.float64}
+
+
+def _empty_trials(steps: int, n: int, with_views: bool) -> dict:
+    trials = {}
+    for name in _TRIAL_FIELDS:
+        if name == "view_seed" and not with_views:
+            trials[name] = np.full((steps, n), -1, dtype=np.int8)  # no views: every entry says "none"
+            continue
+        dtype = _FIELD_TYPES.get(name, np.int8)
+        fill = np.nan if dtype == np.float64 else (0 if name in ("reward", "end_reason") else -1)
+        trials[name] = np.full((steps, n), fill, dtype=dtype)
     return trials
 
 
@@ -120,8 +128,9 @@ def run_batch(study, condition: str, caregiver, seed: int, session_ids, percepti
     robot = Robot(study, condition, seed, session_ids, perception)
     caregiver.reset(study, seed, robot.sessions, robot.vocabulary)
     n, steps, needs = len(robot.sessions), study.end.max_iterations, len(study.needs)
-    trials = _empty_trials(steps, n)
-    levels, motivation = np.full((steps, n, needs), np.nan), np.full((steps, n, needs), np.nan)
+    trials = _empty_trials(steps, n, robot.perceiver.needs_views)
+    # Read only for trials that happened (t < iterations), so they need no fill.
+    levels, motivation = np.empty((steps, n, needs)), np.empty((steps, n, needs))
     active = np.arange(n)
     for t in range(steps):
         if not len(active):

@@ -10,7 +10,7 @@ import numpy as np
 from babblelab.caregivers import load_caregiver
 from babblelab.errors import UserError
 
-CHUNK = 10_000  # sessions per batch: bounds memory while keeping the arrays long
+CHUNK = 5_000  # sessions per batch: long enough arrays, small enough to stay in cache (bench/simulate.py)
 
 
 @dataclass
