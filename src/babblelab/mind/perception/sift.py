@@ -18,6 +18,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from babblelab.errors import UserError
 from babblelab.images.render import OBJECT_IDS, generic_view, rendered_view
 from babblelab.mind.perception.features import SiftParams, sift_descriptors
 from babblelab.mind.perception.perceptron import initial_weights, internal_state_prediction, widrow_hoff
@@ -25,6 +26,10 @@ from babblelab.mind.perception.som import SomParams, adapt_online, train_som, un
 
 # Stream tags keep the random numbers of different purposes independent of each other.
 _DEVELOPMENT, _WEIGHTS, _TABLE = 0xDE7E10, 0x3E16475, 0x7AB1E
+
+
+class ParameterError(UserError, ValueError):
+    """A perception parameter (e.g. in a study's [perception.params]) that does not exist or has the wrong type."""
 
 
 @dataclass(frozen=True)
@@ -44,7 +49,7 @@ class PerceptionParams:
         """Parameters from a flat mapping such as a study's ``[perception.params]`` table.
 
         Keys are ``learning_rate``, ``weight_init_scale``, ``sift.<field>`` and ``som.<field>``;
-        an unknown key or a value of the wrong type is a ValueError that names the key.
+        an unknown key or a value of the wrong type is a ParameterError that names the key.
         """
         top: dict[str, object] = {}
         nested: dict[str, dict[str, object]] = {"sift": {}, "som": {}}
@@ -53,10 +58,10 @@ class PerceptionParams:
             target = cls if not group else {"sift": SiftParams, "som": SomParams}.get(group)
             known = {f.name: f for f in fields(target)} if target else {}
             if name not in known or (not group and name in nested):
-                raise ValueError(f"unknown perception parameter {key!r}")
+                raise ParameterError(f"unknown perception parameter {key!r}")
             expected = type(getattr(target(), name))
             if isinstance(value, bool) != (expected is bool) or not isinstance(value, (expected, int)):
-                raise ValueError(f"perception parameter {key!r} must be {expected.__name__}, got {value!r}")
+                raise ParameterError(f"perception parameter {key!r} must be {expected.__name__}, got {value!r}")
             (nested[group] if group else top)[name] = expected(value)
         return cls(sift=SiftParams(**nested["sift"]), som=SomParams(**nested["som"]), **top)
 
@@ -129,11 +134,10 @@ class SiftPerceiver:
         development = visual_development(self.seed, params)
         self._baseline = development.baseline
         self._codebooks = np.repeat(development.codebook[None], rows, axis=0)
-        self._weights = np.stack([
-            initial_weights(np.random.default_rng(derive_seed(self.seed, _WEIGHTS, sid)), units + 1,
-                            len(self.needs), params.weight_init_scale)
-            for sid in self.session_ids
-        ]) if rows else np.zeros((0, units + 1, len(self.needs)))
+        self._weights = np.zeros((rows, units + 1, len(self.needs)))
+        for row, sid in enumerate(self.session_ids):  # each session's own seeded start
+            rng = np.random.default_rng(derive_seed(self.seed, _WEIGHTS, int(sid)))
+            self._weights[row] = initial_weights(rng, units + 1, len(self.needs), params.weight_init_scale)
         self._observations = np.zeros(rows, np.int64)
         # The table's views are rendered lazily (first stimulus()); their VFs are recomputed
         # only for rows whose codebook has adapted since.
