@@ -15,13 +15,12 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 
 import httpx
 import pytest
 
-from e2e_support import AXE_JS
+from e2e_support import AXE_JS, Server, Study
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 WEB_DIR = REPO_ROOT / "web"
@@ -76,26 +75,6 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
             if missing:
                 item.add_marker(pytest.mark.skip(
                     reason=f"Debian chromium not found at {CHROMIUM} (apt-get install -y chromium; make test installs it)"))
-
-
-@dataclass
-class Study:
-    slug: str
-    condition: str
-    toml: str
-
-
-@dataclass
-class Server:
-    base: str
-    db_url: str
-    workdir: Path
-    process: subprocess.Popen[bytes]
-    log: Path
-    studies: dict[str, Study]
-
-    def app_url(self, slug: str) -> str:
-        return f"{self.base}/app/?study={slug}"
 
 
 def free_port() -> int:

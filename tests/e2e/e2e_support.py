@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,6 +25,26 @@ AXE_JS = Path(__file__).resolve().parents[2] / "web" / "node_modules" / "axe-cor
 WCAG_TAGS = ["wcag2a", "wcag2aa", "wcag21a", "wcag21aa", "wcag22aa"]
 MIN_TARGET_PX = 44
 MAX_TABS = 25  # a screen with more stops than this would be a bug of its own
+
+
+@dataclass
+class Study:
+    slug: str
+    condition: str
+    toml: str
+
+
+@dataclass
+class Server:
+    base: str
+    db_url: str
+    workdir: Path
+    process: subprocess.Popen[bytes]
+    log: Path
+    studies: dict[str, Study]
+
+    def app_url(self, slug: str) -> str:
+        return f"{self.base}/app/?study={slug}"
 
 
 class Participant:

@@ -11,8 +11,7 @@ from typing import Any
 
 import pytest
 
-from conftest import Server
-from e2e_support import SAM, Participant, assert_stored, read_session, right_key, run_session
+from e2e_support import Participant, SAM, Server, assert_stored, read_session, right_key, run_session
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
 

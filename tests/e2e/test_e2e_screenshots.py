@@ -14,8 +14,7 @@ from typing import Any
 
 import pytest
 
-from conftest import Server
-from e2e_support import Participant, keys_by_need, read_session
+from e2e_support import Participant, Server, keys_by_need, read_session
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
 

@@ -13,8 +13,7 @@ from typing import Any
 
 import pytest
 
-from conftest import Server
-from e2e_support import Participant, assert_stored, read_session, right_key, run_session, wrong_key
+from e2e_support import Participant, Server, assert_stored, read_session, right_key, run_session, wrong_key
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
 
