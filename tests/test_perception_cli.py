@@ -54,3 +54,9 @@ def test_a_folder_with_a_non_image_names_the_file(tmp_path, capsys):
     assert main(["perception", "eval", "--images", str(tmp_path), "--train-per-class", "1"]) != 0
     err = capsys.readouterr().err
     assert "fake.png" in err and "not an image" in err
+
+
+def test_eval_without_images_uses_rendered_views(capsys):
+    assert main(["perception", "eval", "--train-per-class", "1", "--test-per-class", "2", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["images"] == "rendered" and result["test_images"] == 6 and result["train_per_class"] == 1

@@ -123,3 +123,8 @@ def test_missing_and_empty_folders_get_clear_errors(tmp_path):
     (tmp_path / "drink").mkdir()
     with pytest.raises(ImageError, match="has no .png or .jpg images"):
         list_folder(tmp_path)
+
+
+def test_data_over_the_byte_limit_is_rejected_before_parsing():
+    with pytest.raises(ImageError, match="the limit is 1000 bytes"):
+        decode_image(b"\x89PNG\r\n\x1a\n" + b"\x00" * 2000, max_bytes=1000)

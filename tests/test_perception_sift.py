@@ -91,3 +91,11 @@ def test_params_come_from_a_flat_mapping_and_bad_keys_are_named():
         PerceptionParams.from_mapping({"som.radius": 2})
     with pytest.raises(ValueError, match="'sift.max_keypoints' must be int"):
         PerceptionParams.from_mapping({"sift.max_keypoints": "many"})
+
+
+def test_observe_refuses_mismatched_inputs():
+    import pytest
+
+    robot = SiftPerceiver(STUDY, np.array([0]), seed=1)
+    with pytest.raises(ValueError, match="one object, one view and one RIS row"):
+        robot.observe(np.array([0, 0]), np.array([0, 1]), [None], np.stack([ris_for(0), ris_for(1)]))

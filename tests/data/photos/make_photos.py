@@ -113,7 +113,8 @@ def draw_drink(rng, image: Image.Image) -> None:
         draw.rounded_rectangle([cx - w, base - h, cx + w, base], radius=25, fill=colour(rng, (120, 170, 120), 20))
         draw.polygon([(cx - w, base - h + 10), (cx - w * 0.35, base - h - 70), (cx + w * 0.35, base - h - 70),
                       (cx + w, base - h + 10)], fill=colour(rng, (120, 170, 120), 20))
-        draw.rectangle([cx - w * 0.35, base - h - 120, cx + w * 0.35, base - h - 60], fill=colour(rng, (120, 170, 120), 20))
+        neck = [cx - w * 0.35, base - h - 120, cx + w * 0.35, base - h - 60]
+        draw.rectangle(neck, fill=colour(rng, (120, 170, 120), 20))
         draw.rectangle([cx - w * 0.42, base - h - 145, cx + w * 0.42, base - h - 115], fill=body)
         draw.rectangle([cx - w, base - h * 0.7, cx + w, base - h * 0.3], fill=(240, 235, 220))
         draw.ellipse([cx - w * 0.5, base - h * 0.62, cx + w * 0.5, base - h * 0.38], outline=body, width=8)
