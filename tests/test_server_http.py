@@ -117,19 +117,24 @@ def test_a_resent_give_returns_the_stored_outcome_and_changes_nothing(client):
     assert stored_events(client.db_url, session_id) == events
 
 
-def test_concurrent_duplicate_gives_are_applied_once(client):
+def test_concurrent_duplicate_gives_are_applied_once(client, tmp_path):
+    """Duplicates race inside one server (queued per session) and across two (the log decides)."""
     token, session_id, headers = consented(client)
-    replies, barrier = [], threading.Barrier(6)
+    other = create_app(client.db_url, audio_dir=tmp_path / "audio")
+    replies, barrier = [], threading.Barrier(8)
+    with TestClient(other) as second:
+        second.get("/api/session", headers=headers)  # both servers hold the session in their cache
 
-    def send() -> None:
-        barrier.wait()
-        replies.append(client.post("/api/session/give", headers=headers, json={"iteration": 1, "object": "drink"}))
+        def send(server) -> None:
+            barrier.wait()
+            replies.append(server.post("/api/session/give", headers=headers, json={"iteration": 1, "object": "drink"}))
 
-    threads = [threading.Thread(target=send) for _ in range(6)]
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join()
+        threads = [threading.Thread(target=send, args=(client if i % 2 else second,)) for i in range(8)]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+    other.state.engine.dispose()
     assert {r.status_code for r in replies} == {200}
     assert len({r.text for r in replies}) == 1
     kinds = [kind for _, kind, _ in stored_events(client.db_url, session_id)]

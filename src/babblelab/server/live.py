@@ -56,6 +56,7 @@ log = logging.getLogger("babblelab.server")
 T = TypeVar("T")
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 DEFAULT_MAX_IMAGE_BYTES = 2 * 1024 * 1024
+LOCK_STRIPES = 1024  # per-session locks, striped by token hash so their number stays bounded
 ATTEMPTS = 4  # a conflicting insert is retried against the reloaded log this many times
 
 
@@ -128,6 +129,7 @@ class LiveService:
         self.cache = SessionCache(cache_size)
         self._studies: dict[int, Study] = {}
         self._studies_lock = threading.Lock()
+        self._stripes = [threading.Lock() for _ in range(LOCK_STRIPES)]
         # Every write goes through one writer: group commit on SQLite, direct on PostgreSQL.
         self.writer = writer_for(engine)
 
@@ -238,7 +240,10 @@ class LiveService:
         """Read, act, write (see the module docstring); an op that adds no event writes nothing."""
         if not token:
             raise ApiError(401, "missing session token (Authorization: Bearer <token>)")
-        return self._retry(lambda: self._attempt(token, op))
+        # Requests of one session queue here, so the second finds the first's engine in the
+        # cache instead of replaying the whole log (seconds with SIFT) while the first runs.
+        with self._stripes[int(repo.hash_token(token)[:8], 16) % len(self._stripes)]:
+            return self._retry(lambda: self._attempt(token, op))
 
     def _attempt(self, token: str, op: Callable[[Context], T]) -> T:
         with self.read() as db, db.begin():
@@ -247,7 +252,16 @@ class LiveService:
                 raise ApiError(401, "unknown session token")
             row, last_seq = found
             study = self._study_by_id(db, row.study_id)
-            engine = self._load(db, row, study, last_seq)
+            engine = self.cache.take(row.id)
+            log_rows, images = None, None
+            if engine is None or len(engine.events) != last_seq + 1:
+                engine = None
+                if last_seq >= 0:
+                    log_rows = repo.events_of(db, row.id)
+                    images = repo.images_for(db, log_rows)
+        # Rebuilding the robot (a replay, or a start) is CPU work: done with the connection returned.
+        if engine is None:
+            engine = self._rebuild(row, study, log_rows, images)
         ctx = Context(row, study, engine)
         try:
             result = op(ctx)
@@ -295,16 +309,13 @@ class LiveService:
                 log.warning("transient database error, retrying: %s", error.orig)
         raise ApiError(409, "the session changed concurrently too many times; fetch the state and retry")
 
-    def _load(self, db: DBSession, row: SessionRow, study: Study, last_seq: int) -> Session:
-        """The cached engine if it holds exactly the stored log, else a replay of the log."""
-        cached = self.cache.take(row.id)
-        if cached is not None and len(cached.events) == last_seq + 1:
-            return cached
-        if last_seq < 0:  # a new session (or one whose start was interrupted): start the robot
+    @staticmethod
+    def _rebuild(row: SessionRow, study: Study, log_rows: list[Any] | None, images: dict[str, bytes] | None) -> Session:
+        """The engine from the stored log; a session without events starts its robot afresh."""
+        if not log_rows:  # a new session (or one whose start was interrupted)
             return Session.start(study, condition=row.condition, seed=row.seed, session_index=row.session_index)
-        rows = repo.events_of(db, row.id)
-        events = [Event(seq=e.seq, type=e.type, data=e.data) for e in rows]
-        return Session.replay(study, events, images=repo.images_for(db, rows))
+        events = [Event(seq=e.seq, type=e.type, data=e.data) for e in log_rows]
+        return Session.replay(study, events, images=images or {})
 
     def _check_can_give(self, ctx: Context, request: GiveRequest) -> None:
         if not _has(ctx.engine, "consent_given"):

@@ -63,7 +63,9 @@ def _sqlite_engine(parsed: Any, **kwargs: Any) -> Engine:
         # An in-memory database is private to one connection; it cannot hold a study.
         raise UserError("SQLite needs a file: sqlite:///path/to/file.sqlite")
     Path(database).expanduser().parent.mkdir(parents=True, exist_ok=True)
-    engine = create_engine(parsed, connect_args={"timeout": SQLITE_BUSY_TIMEOUT_MS / 1000}, **kwargs)
+    # SQLite connections are cheap; the pool must not be smaller than the server's thread pool (40).
+    options = {"pool_size": 20, "max_overflow": 40, **kwargs}
+    engine = create_engine(parsed, connect_args={"timeout": SQLITE_BUSY_TIMEOUT_MS / 1000}, **options)
 
     @event.listens_for(engine, "connect")
     def _on_connect(dbapi_connection: Any, _record: Any) -> None:
