@@ -186,7 +186,7 @@ def test_one_and_two_workers_give_identical_power_tables():
     design = _design(studies=40, max_iterations=15)
     one = power.report(power.simulate_power(design, [5, 8], workers=1))
     two = power.report(power.simulate_power(design, [5, 8], workers=2, sessions_per_batch=60))
-    assert two["backend"] == "local processes"
+    assert two["backend"] == "local processes" and two["workers"] == 2
     assert _strip_timing(one) == _strip_timing(two)
 
 
@@ -198,7 +198,7 @@ def test_dask_cluster_gives_the_local_result():
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
         remote = power.report(power.simulate_power(design, [5, 7], dask_address=cluster.scheduler_address,
                                                    sessions_per_batch=50))
-    assert remote["backend"] == "dask"
+    assert remote["backend"] == "dask" and remote["workers"] == 1
     assert _strip_timing(local) == _strip_timing(remote)
 
 

@@ -76,6 +76,10 @@ class ChunkResult:
     totals: dict   # outcome -> {"dot"|"nondot": (sums, counts)}, one entry per study
     cpu_seconds: float = 0.0  # CPU time of the worker on this chunk (wall time on a shared machine says less)
 
+    @property
+    def count(self) -> int:
+        return len(self.pvalues[CONVERGENCE])
+
 
 def test_keys(bootstrap: bool = False) -> list[tuple[str, str]]:
     """(outcome, test) pairs in report order."""
@@ -391,16 +395,20 @@ def default_workers() -> int:
 
 
 def execute(design: PowerDesign, chunks: list[Chunk], workers: int = 1, dask_address: str | None = None,
-            ) -> Iterator[ChunkResult]:
+            where: dict | None = None) -> Iterator[ChunkResult]:
     """Run the chunks in this process, on local worker processes, or on a Dask cluster;
-    results come back in completion order (the caller places them by (n, first))."""
+    results come back in completion order (the caller places them by (n, first)).
+    ``where`` receives the backend's name and its number of workers."""
+    where = {} if where is None else where
     if dask_address is not None:
-        yield from _execute_dask(design, chunks, dask_address)
+        yield from _execute_dask(design, chunks, dask_address, where)
     elif workers <= 1 or len(chunks) == 1:
+        where.update(backend="this process", workers=1)
         for chunk in chunks:
             yield run_chunk(design, chunk)
     else:
-        yield from _execute_processes(design, chunks, workers)
+        where.update(backend="local processes", workers=min(workers, len(chunks)))
+        yield from _execute_processes(design, chunks, where["workers"])
 
 
 def _execute_processes(design, chunks, workers) -> Iterator[ChunkResult]:
@@ -411,7 +419,7 @@ def _execute_processes(design, chunks, workers) -> Iterator[ChunkResult]:
     # the server preloads this module so each worker starts without re-importing SciPy.
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(["babblelab.simulate.power", "babblelab.simulate.batch"])
-    with ProcessPoolExecutor(max_workers=min(workers, len(chunks)), mp_context=context) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
         futures = [pool.submit(run_chunk, design, chunk) for chunk in chunks]
         try:
             for future in as_completed(futures):
@@ -422,7 +430,7 @@ def _execute_processes(design, chunks, workers) -> Iterator[ChunkResult]:
             raise
 
 
-def _execute_dask(design, chunks, address) -> Iterator[ChunkResult]:
+def _execute_dask(design, chunks, address, where: dict) -> Iterator[ChunkResult]:
     from dask.distributed import Client, as_completed
 
     try:
@@ -430,6 +438,7 @@ def _execute_dask(design, chunks, address) -> Iterator[ChunkResult]:
     except (OSError, TimeoutError, ValueError) as error:
         raise UserError(f"--dask {address}: cannot connect to the Dask scheduler: {error}") from None
     with client:
+        where.update(backend="dask", workers=len(client.scheduler_info().get("workers", {})))
         shared = client.scatter(design, broadcast=True)
         futures = [client.submit(run_chunk, shared, chunk, pure=False) for chunk in chunks]
         for future in as_completed(futures):
@@ -463,17 +472,16 @@ def simulate_power(design: PowerDesign, n_values: list[int], alpha: float = 0.05
     totals = {n: {outcome: {label: (np.zeros(design.studies), np.zeros(design.studies, dtype=np.int64))
                             for label in ("dot", "nondot")} for outcome in (*OUTCOMES, "event")} for n in n_values}
     chunks = plan_chunks(n_values, design.studies, sessions_per_batch)
-    started, cpu = time.perf_counter(), 0.0
-    for result in execute(design, chunks, workers, dask_address):
+    started, cpu, where = time.perf_counter(), 0.0, {}
+    for result in execute(design, chunks, workers, dask_address, where):
         cpu += result.cpu_seconds
         for key, values in result.pvalues.items():
             pvalues[result.n][key][result.first:result.first + len(values)] = values
         _place_totals(totals[result.n], result.totals, result.first)
         if on_progress is not None:
-            on_progress(len(next(iter(result.pvalues.values()))))
-    backend = "dask" if dask_address is not None else ("local processes" if workers > 1 and len(chunks) > 1 else "this process")
-    return PowerRun(design, list(n_values), alpha, pvalues, totals, time.perf_counter() - started, backend,
-                    1 if backend == "this process" else workers, cpu)
+            on_progress(result.count)
+    return PowerRun(design, list(n_values), alpha, pvalues, totals, time.perf_counter() - started, where["backend"],
+                    where["workers"], cpu)
 
 
 def validate(design: PowerDesign, n_values, alpha: float) -> None:
