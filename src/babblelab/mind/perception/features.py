@@ -6,7 +6,7 @@ simply not informed by that view.
 
 from __future__ import annotations
 
-import functools
+import threading
 from dataclasses import dataclass
 
 import cv2
@@ -30,15 +30,21 @@ class SiftParams:
     """Hellinger ("RootSIFT") descriptors: Euclidean distance then compares histograms fairly."""
 
 
-@functools.lru_cache(maxsize=8)
+_per_thread = threading.local()
+
+
 def _detector(params: SiftParams) -> cv2.SIFT:
-    # Creating the detector is cheap but not free; one per parameter set per process.
-    return cv2.SIFT_create(
-        nfeatures=params.max_keypoints,
-        nOctaveLayers=params.octave_layers,
-        contrastThreshold=params.contrast_threshold,
-        edgeThreshold=params.edge_threshold,
-    )
+    """One detector per parameter set and thread: creating one is cheap but not free, and a
+    server may perceive from several threads, which should not share an OpenCV object."""
+    detectors = _per_thread.__dict__.setdefault("detectors", {})
+    if params not in detectors:
+        detectors[params] = cv2.SIFT_create(
+            nfeatures=params.max_keypoints,
+            nOctaveLayers=params.octave_layers,
+            contrastThreshold=params.contrast_threshold,
+            edgeThreshold=params.edge_threshold,
+        )
+    return detectors[params]
 
 
 def to_gray(image: np.ndarray, work_size: int) -> np.ndarray:
