@@ -87,7 +87,7 @@ def run(args) -> int:
     if args.out:
         write_outputs(output, args.out)
     if args.json:
-        print(json.dumps(output))
+        print(json.dumps(output, allow_nan=False))
     else:
         _print_table(output, args.out)
     return 0

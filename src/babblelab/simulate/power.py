@@ -591,7 +591,7 @@ def write_outputs(result: dict, out_dir) -> list:
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "power.json").write_text(json.dumps(result, indent=2) + "\n")
+    (out / "power.json").write_text(json.dumps(result, indent=2, allow_nan=False) + "\n")
     _write_csv(result, out / "power.csv")
     return [out / "power.json", out / "power.csv", *plot_power(result, out / "power")]
 
