@@ -1,7 +1,7 @@
 /** DOM of the dashboard's pictures: level bars, the Q heat map, the MAR curve, Fig. 3 and Fig. 4. */
 
 import { h } from '../dom';
-import { cssColour, heatColour, textColour } from './scale';
+import { clamp, cssColour, heatColour, textColour } from './scale';
 import { bandPath, barLayout, fmt, integerTicks, linePath, linearScale, spread, type Scale } from './svg';
 import type { Curve, Stat } from './types';
 
@@ -130,7 +130,9 @@ export function fig3Chart(curves: Record<string, Curve>): HTMLElement {
   names.forEach((name, i) => {
     const c = curves[name];
     const style = seriesStyle(i);
-    root.append(svg('path', { d: bandPath(c.iteration, spread(c.mean, c.sd, -1), spread(c.mean, c.sd, 1), sx, sy),
+    // MAR lives in [-1, 1]; a band of mean ± SD may not leave the plot.
+    const inside = (values: (number | null)[]) => values.map((v) => (v === null ? null : clamp(v, -1, 1)));
+    root.append(svg('path', { d: bandPath(c.iteration, inside(spread(c.mean, c.sd, -1)), inside(spread(c.mean, c.sd, 1)), sx, sy),
       fill: style.colour, class: 'band' }));
     root.append(svg('path', { d: linePath(c.iteration, c.mean, sx, sy), stroke: style.colour,
       'stroke-dasharray': style.dash, class: 'series', 'data-condition': name }));
@@ -177,12 +179,13 @@ export function fig4Chart(groups: Record<string, Record<string, Stat>>): HTMLEle
   }
   return h('figure', { class: 'plot' }, root, legend(names.map((n, i) => ({ name: n,
     colour: n === 'pooled' ? POOLED_COLOUR : seriesStyle(i).colour, dash: '',
-    note: `n = ${Math.max(0, ...dimensions.map((d) => groups[n][d]?.n ?? 0))}` }))));
+    note: `n = ${Math.max(0, ...dimensions.map((d) => groups[n][d]?.n ?? 0))}` })), 'box'));
 }
 
-function legend(items: { name: string; colour: string; dash: string; note: string }[]): HTMLElement {
+function legend(items: { name: string; colour: string; dash: string; note: string }[], swatch: 'line' | 'box' = 'line'): HTMLElement {
+  const mark = (item: { colour: string; dash: string }) => (swatch === 'box'
+    ? svg('rect', { x: 8, y: 0, width: 12, height: 12, fill: item.colour })
+    : svg('line', { x1: 0, x2: 28, y1: 6, y2: 6, stroke: item.colour, 'stroke-width': 4, 'stroke-dasharray': item.dash }));
   return h('figcaption', {}, h('ul', { class: 'legend' }, ...items.map((item) => h('li', {},
-    svg('svg', { width: 28, height: 12, 'aria-hidden': 'true' },
-      svg('line', { x1: 0, x2: 28, y1: 6, y2: 6, stroke: item.colour, 'stroke-width': 4, 'stroke-dasharray': item.dash })),
-    ` ${item.name} (${item.note})`))));
+    svg('svg', { width: 28, height: 12, 'aria-hidden': 'true' }, mark(item)), ` ${item.name} (${item.note})`))));
 }
