@@ -205,11 +205,11 @@ def test_dask_cluster_gives_the_local_result():
 # --------------------------------------------------------------------------- CLI
 def test_cli_json_and_files(tmp_path, capsys):
     out = tmp_path / "power"
-    code = main(["power", "--n", "4:8:4", "--studies", "20", "--max-iterations", "12", "--workers", "1",
+    code = main(["power", "--n", "4:20:8", "--studies", "20", "--max-iterations", "20", "--workers", "1",
                  "--json", "--out", str(out), "--seed", "2"])
     assert code == 0
     result = json.loads(capsys.readouterr().out)
-    assert result["simulated"] is True and result["inputs"]["n"] == [4, 8] and result["studies"] == 40
+    assert result["simulated"] is True and result["inputs"]["n"] == [4, 12, 20] and result["studies"] == 60
     assert "bootstrap_diff" in result["omitted"]
     assert len(result["tests"]) == 7
     for row in result["table"]:
@@ -217,9 +217,14 @@ def test_cli_json_and_files(tmp_path, capsys):
             for cell in tests.values():
                 assert cell["power"] == cell["rejections"] / 20
                 assert math.isclose(cell["mcse"], math.sqrt(cell["power"] * (1 - cell["power"]) / 20))
+    for key in result["tests"]:
+        outcome, test = key.split(".")
+        reaching = [row["n"] for row in result["table"] if row["tests"][outcome][test]["power"] >= 0.8]
+        assert result["smallest_n"][outcome][test] == (reaching[0] if reaching else None)
+    assert any(n is not None for tests in result["smallest_n"].values() for n in tests.values())
     assert json.loads((out / "power.json").read_text())["table"] == result["table"]
     lines = (out / "power.csv").read_text().splitlines()
-    assert lines[0].startswith("n,outcome,test,power,mcse") and len(lines) == 1 + 2 * 7
+    assert lines[0].startswith("n,outcome,test,power,mcse") and len(lines) == 1 + 3 * 7
     assert (out / "power.png").stat().st_size > 0
     assert "SIMULATED" in (out / "power.svg").read_text()
 
