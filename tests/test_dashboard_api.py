@@ -146,8 +146,8 @@ def read_events(lines, want, timeout: float = 10.0) -> list[dict]:
     raise AssertionError(f"stream closed; got {events}")
 
 
-def test_stream_names_changed_sessions_and_resumes_from_last_event_id(tmp_path):
-    url = f"sqlite:///{tmp_path / 'stream.sqlite'}"
+def test_stream_names_changed_sessions_and_resumes_from_last_event_id(db_url, tmp_path):
+    url = db_url
     create_study(url)
     create_admin(url)
     server = ServerProcess(url, tmp_path).start()
@@ -175,3 +175,29 @@ def test_stream_names_changed_sessions_and_resumes_from_last_event_id(tmp_path):
                 assert anonymous.status_code == 401
     finally:
         server.stop()
+
+
+def test_watcher_catches_an_event_committed_late_with_a_lower_id(client):
+    """PostgreSQL may commit id 105 after the stream has seen id 110; the look-back finds it."""
+    from sqlalchemy import func, select
+
+    from babblelab.server.dashboard import ChangeWatcher
+    from babblelab.store import open_store
+    from babblelab.store.db import session_factory
+    from babblelab.store.models import EventRow
+
+    _token, session_id = participant(client)
+    engine = open_store(client.db_url)
+    try:
+        with session_factory(engine)() as db, db.begin():
+            newest = db.scalar(select(func.max(EventRow.id)))
+            last = db.scalar(select(func.max(EventRow.seq)).where(EventRow.session_id == session_id))
+            watcher = ChangeWatcher(cursor=newest + 10)  # the page has seen ids up to newest + 10
+            assert watcher.poll(db) == []
+            db.add(EventRow(id=newest + 5, session_id=session_id, seq=last + 1, type="late", data={}))
+        with session_factory(engine)() as db, db.begin():
+            changes = watcher.poll(db)
+            assert [(c["session_id"], c["last_seq"]) for c in changes] == [(session_id, last + 1)]
+            assert watcher.poll(db) == []  # reported once
+    finally:
+        engine.dispose()
