@@ -71,6 +71,7 @@ def compute_stats(data: StudyData, *, seed: int, n_resamples: int, include_pilot
         "study": data.study,
         "source": data.source,
         "simulated": data.simulated,
+        "perception": sorted(set(sessions["perception"])),
         "mixed_simulated_and_real": bool(sessions["simulated"].any() and not sessions["simulated"].all()),
         "include_pilot": include_pilot,
         "seed": seed,
@@ -402,6 +403,9 @@ def render_html(result: dict, figure_paths: dict[str, list[Path]]) -> str:
     if result["simulated"]:
         parts.append('<p class="banner" role="alert">SIMULATED DATA: these sessions were run with model '
                      "caregivers, not people.</p>")
+    if "symbolic" in result.get("perception", []):
+        parts.append('<p class="banner" role="note">SYMBOLIC PERCEPTION: the robot was told each object\'s '
+                     "identity instead of seeing it (a stand-in for speed).</p>")
     if result["mixed_simulated_and_real"]:
         parts.append('<p class="banner" role="alert">MIXED DATA: simulated and real sessions are analysed together.</p>')
     by_condition = ", ".join(f"{c}: {n}" for c, n in counts["by_condition"].items())
