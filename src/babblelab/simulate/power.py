@@ -575,6 +575,8 @@ def report(run: PowerRun, target: float = 0.8, inputs: dict | None = None) -> di
         "omitted": omitted,
         "notes": [
             "SIMULATED: power of each two-sided test at alpha over Monte Carlo studies; mcse = sqrt(power(1-power)/studies)",
+            *([f"bootstrap_diff: share of studies whose BCa 95 % interval ({design.bootstrap_resamples} resamples) "
+               "excludes 0, whatever alpha"] if design.bootstrap_resamples else []),
             "an undefined test (e.g. zero variance in both groups, no converged session) counts as not rejecting; "
             "'undefined' counts those studies",
             "convergence.logrank compares time to MAR >= criterion with non-converged sessions censored at their last iteration",
