@@ -59,7 +59,7 @@ def cli(*args: str, stdin: str | None = None) -> str:
 
 
 @pytest.fixture
-def server(tmp_path):
+def dash_server(tmp_path):
     if not CHROMIUM.exists():
         pytest.skip("Debian chromium is not installed (apt-get install -y chromium)")
     if not (STATIC_APP_DIR / "dashboard.html").is_file():
@@ -74,7 +74,7 @@ def server(tmp_path):
 
 
 @pytest.fixture
-def page(server):
+def dash_page(dash_server):
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
@@ -124,7 +124,8 @@ def wait_text(page, testid: str, predicate_js: str, arg) -> None:
         arg=arg, timeout=WAIT_MS)
 
 
-def test_dashboard_follows_a_live_session_without_reload(server, page):
+def test_dashboard_follows_a_live_session_without_reload(dash_server, dash_page):
+    server, page = dash_server, dash_page
     started = time.monotonic()
     page.goto(f"{server.base}/app/dashboard.html")
     # Log in by keyboard through the form (the page starts with the login: no cookie yet).
