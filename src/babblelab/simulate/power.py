@@ -548,21 +548,10 @@ def report(run: PowerRun, target: float = 0.8, inputs: dict | None = None) -> di
     """The JSON object of ``babblelab power --json`` (strict JSON: no NaN)."""
     design = run.design
     table = power_table(run)
-    omitted = {} if design.bootstrap_resamples else {BOOTSTRAP: BOOTSTRAP_OMITTED}
-    study = design.study
     return {
         "schema": SCHEMA,
         "simulated": True,
-        "inputs": {
-            "study": study.slug, "dot": design.dot, "nondot": design.nondot,
-            "policy": study.policy_for(design.dot).name, "caregiver": design.caregiver,
-            "caregiver_params": dict(design.caregiver_params),
-            "perception": design.perception or study.perception.kind,
-            "end_rule": study.end.rule, "max_iterations": study.end.max_iterations,
-            "window": study.end.window, "criterion": study.end.criterion,
-            "n": list(run.n_values), "studies": design.studies, "alpha": run.alpha, "target_power": target,
-            "seed": design.seed, "bootstrap_resamples": design.bootstrap_resamples, **(inputs or {}),
-        },
+        "inputs": {**_inputs(run, target), **(inputs or {})},
         "tests": [f"{outcome}.{test}" for outcome, test in test_keys(design.bootstrap_resamples > 0)],
         "studies": design.studies * len(run.n_values),
         "sessions": 2 * design.studies * sum(run.n_values),
@@ -572,17 +561,37 @@ def report(run: PowerRun, target: float = 0.8, inputs: dict | None = None) -> di
         "workers": run.workers,
         "smallest_n": smallest_n(table, target),
         "table": table,
-        "omitted": omitted,
-        "notes": [
-            "SIMULATED: power of each two-sided test at alpha over Monte Carlo studies; mcse = sqrt(power(1-power)/studies)",
-            *([f"bootstrap_diff: share of studies whose BCa 95 % interval ({design.bootstrap_resamples} resamples) "
-               "excludes 0, whatever alpha"] if design.bootstrap_resamples else []),
-            "an undefined test (e.g. zero variance in both groups, no converged session) counts as not rejecting; "
-            "'undefined' counts those studies",
-            "convergence.logrank compares time to MAR >= criterion with non-converged sessions censored at their last iteration",
-            "human_accuracy leaves out, per study, sessions in which no word was known yet (NaN), as analyze does",
-        ],
+        "omitted": {} if design.bootstrap_resamples else {BOOTSTRAP: BOOTSTRAP_OMITTED},
+        "notes": _notes(design),
     }
+
+
+def _inputs(run: PowerRun, target: float) -> dict:
+    design, study = run.design, run.design.study
+    return {
+        "study": study.slug, "dot": design.dot, "nondot": design.nondot,
+        "policy": study.policy_for(design.dot).name, "caregiver": design.caregiver,
+        "caregiver_params": dict(design.caregiver_params),
+        "perception": design.perception or study.perception.kind,
+        "end_rule": study.end.rule, "max_iterations": study.end.max_iterations,
+        "window": study.end.window, "criterion": study.end.criterion,
+        "n": list(run.n_values), "studies": design.studies, "alpha": run.alpha, "target_power": target,
+        "seed": design.seed, "bootstrap_resamples": design.bootstrap_resamples,
+    }
+
+
+def _notes(design: PowerDesign) -> list[str]:
+    notes = ["SIMULATED: power of each two-sided test at alpha over Monte Carlo studies; "
+             "mcse = sqrt(power(1-power)/studies)"]
+    if design.bootstrap_resamples:
+        notes.append(f"bootstrap_diff: share of studies whose BCa 95 % interval ({design.bootstrap_resamples} "
+                     "resamples) excludes 0, whatever alpha")
+    return notes + [
+        "an undefined test (e.g. zero variance in both groups, no converged session) counts as not rejecting; "
+        "'undefined' counts those studies",
+        "convergence.logrank compares time to MAR >= criterion, non-converged sessions censored at their last iteration",
+        "human_accuracy leaves out, per study, sessions in which no word was known yet (NaN), as analyze does",
+    ]
 
 
 # --------------------------------------------------------------------------- files
