@@ -53,7 +53,13 @@ class Participant:
     def __init__(self, page: Any, slug: str):
         self.page = page
         self.slug = slug
-        self.axe_path: Path | None = None
+        # Every HTTP reply and console error, so a test can assert that nothing failed
+        # quietly (the app only warns on the console when, say, a sound cannot load).
+        self.responses: list[tuple[str, int, str]] = []
+        self.console_errors: list[str] = []
+        page.on("response", lambda r: self.responses.append((r.url, r.status, r.headers.get("content-type", ""))))
+        page.on("console", lambda m: self.console_errors.append(f"{m.text} ({m.location.get('url', '')})") if m.type in ("error", "warning") else None)
+        page.on("pageerror", lambda e: self.console_errors.append(f"uncaught: {e}"))
 
     # Waiting --------------------------------------------------------------------------------
 
@@ -82,6 +88,7 @@ class Participant:
         for _ in range(MAX_TABS):
             self.page.keyboard.press("Tab")
             if self.page.evaluate("sel => document.activeElement && document.activeElement.matches(sel)", matches):
+                self.assert_focus_visible()
                 return self.focused()
         raise AssertionError(f"Tab never reached {matches!r}; focus is on {self.focused()}")
 
@@ -91,9 +98,23 @@ class Participant:
             self.page.keyboard.press("Tab")
             focus = self.focused()
             if focus["tag"] == "button" and focus["text"] == name:
+                self.assert_focus_visible()
                 self.page.keyboard.press("Enter")
                 return
         raise AssertionError(f"Tab never reached a button {name!r}; focus is on {self.focused()}")
+
+    def assert_focus_visible(self) -> None:
+        """A keyboard user must see where focus is: an outline of >= 2 px on the control, or on
+        the picture card that an invisible (opacity 0) SAM radio covers."""
+        width = self.page.evaluate("""() => { const e = document.activeElement;
+            const shown = getComputedStyle(e).opacity === '0' ? e.nextElementSibling : e;
+            const s = getComputedStyle(shown);
+            return e.matches(':focus-visible') && s.outlineStyle !== 'none' ? parseFloat(s.outlineWidth) : 0; }""")
+        assert width >= 2, f"no visible focus on {self.focused()}"
+
+    def failures(self) -> list[tuple[str, int, str]]:
+        """Replies of 400 or more, but the browser's own favicon probe."""
+        return [r for r in self.responses if r[1] >= 400 and not r[0].endswith("/favicon.ico")]
 
     # The flow ---------------------------------------------------------------------------------
 

@@ -18,6 +18,22 @@ from e2e_support import Participant, Server, assert_stored, read_session, right_
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
 
 
+def assert_nothing_failed(participant: Participant, stored: Any) -> None:
+    """No failed request and no console error; every word and feedback sound was served as WAV."""
+    assert participant.failures() == []
+    # Not app errors: the browser's favicon probe, and SwiftShader's performance note on the
+    # robot eye's synchronous readPixels (one 256x256 read per trial, by design).
+    errors = [e for e in participant.console_errors
+              if not e.endswith("/favicon.ico)") and "GPU stall due to ReadPixels" not in e]
+    assert errors == [], "\n".join(errors)
+    audio = {url.split("/api/audio/", 1)[1]: (status, kind) for url, status, kind in participant.responses if "/api/audio/" in url}
+    words = {f"word/{b['word']}.wav" for b in stored.of("babbled")}
+    sounds = {f"feedback/{o['sound'] or o['expression']}.wav" for o in stored.of("outcome")}
+    for name in words | sounds:
+        assert name in audio, f"the app never fetched {name}"
+        assert audio[name][0] == 200 and audio[name][1].startswith("audio/"), (name, audio[name])
+
+
 def test_dot_session_by_keyboard(server: Server, context: Any, screenshots: Path) -> None:
     study = server.studies["dot"]
     started = time.monotonic()
@@ -33,6 +49,7 @@ def test_dot_session_by_keyboard(server: Server, context: Any, screenshots: Path
     assert audit.screens == ["consent", "instructions", "start", "trial", "feedback", "sam", "likert", "comments", "debrief"]
     assert audit.measured > 20
     audit.assert_clean()
+    assert_nothing_failed(participant, stored)
     print(f"dot session {time.monotonic() - started:.1f}s")
 
 
@@ -54,3 +71,4 @@ def test_nondot_session_by_keyboard(server: Server, context: Any) -> None:
         else:
             assert outcome["reward"] == -1 and outcome["expression"] == "sad"
     audit.assert_clean()
+    assert_nothing_failed(participant, stored)
