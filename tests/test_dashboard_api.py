@@ -170,6 +170,15 @@ def test_stream_names_changed_sessions_and_resumes_from_last_event_id(db_url, tm
                              headers={**admin, "Last-Event-ID": hello["id"]}) as again:
                 replay = read_events(again.iter_lines(), lambda e: any(x.get("event") == "change" for x in e))[-1]
             assert [c["session_id"] for c in replay["data"]["changes"]] == [body["session_id"]]
+            # Logging out ends an open stream too (checked every RECHECK_LOGIN_SECONDS).
+            with http.stream("GET", "/api/admin/dashboard/stream", headers=admin) as doomed:
+                lines = doomed.iter_lines()
+                read_events(lines, lambda e: e)
+                assert http.post("/api/admin/logout", headers=admin).status_code == 204
+                ended = read_events(lines, lambda e: e[-1]["event"] == "logout")
+                assert ended[-1]["event"] == "logout" and list(lines) == []  # and the body ends
+            admin = bearer(http.post("/api/admin/login", json={"username": "alice",
+                                                               "password": "correct horse battery"}).json()["token"])
             assert "babblelab_admin" in http.cookies  # the login cookie, which the page's EventSource uses
             with httpx.stream("GET", f"{server.base}/api/admin/dashboard/stream", timeout=10) as anonymous:
                 assert anonymous.status_code == 401

@@ -43,6 +43,9 @@ from babblelab.store.models import EventRow, SessionRow, StudyRow
 
 POLL_SECONDS = 0.5
 HEARTBEAT_SECONDS = 15.0
+# A stream outlives the request that checked its login: re-check it this often, so a logout or
+# an expired token ends the stream (the page then shows its login form).
+RECHECK_LOGIN_SECONDS = 5.0
 # On PostgreSQL event ids are taken at insert time, so a transaction may commit an id lower
 # than one already seen; re-reading this many ids back catches such late commits.
 LOOKBACK_IDS = 1000
@@ -80,13 +83,13 @@ def router(service: LiveService) -> APIRouter:
              responses={200: {"content": {"text/event-stream": {}}, "description": "Server-sent events."}})
     async def stream(request: Request, since: int | None = Query(None, ge=0,
                      description="Last event id the page has seen (default: now)."),
-                     last_event_id: str | None = Header(None), _: str = Depends(admin)) -> StreamingResponse:
+                     last_event_id: str | None = Header(None), token: str = Depends(admin)) -> StreamingResponse:
         """Server-sent events: ``change`` messages naming the sessions (and studies) with new events."""
         cursor = _start_cursor(since, last_event_id)
         if cursor is None:
             cursor = await run_in_threadpool(_read, service, newest_event_id)
         headers = {"Cache-Control": "no-store", "X-Accel-Buffering": "no"}
-        return StreamingResponse(change_stream(service, request, cursor), media_type="text/event-stream",
+        return StreamingResponse(change_stream(service, request, cursor, token), media_type="text/event-stream",
                                  headers=headers)
 
     return api
@@ -358,11 +361,16 @@ def sse(event: str, data: dict[str, Any], event_id: int | None = None) -> str:
     return f"{head}event: {event}\ndata: {json.dumps(data, separators=(',', ':'))}\n\n"
 
 
-async def change_stream(service: LiveService, request: Request, cursor: int) -> AsyncIterator[str]:
+async def change_stream(service: LiveService, request: Request, cursor: int, token: str) -> AsyncIterator[str]:
     watcher = ChangeWatcher(cursor)
     yield "retry: 2000\n" + sse("hello", {"last_event_id": cursor}, cursor)
-    idle = 0.0
+    idle = unchecked = 0.0
     while not await request.is_disconnected():
+        if unchecked >= RECHECK_LOGIN_SECONDS:
+            unchecked = 0.0
+            if not await run_in_threadpool(_read, service, lambda db: repo.admin_by_token(db, token) is not None):
+                yield sse("logout", {"detail": "admin login ended (logged out or expired)"})
+                return
         changes = await run_in_threadpool(_read, service, watcher.poll)
         if changes:
             idle = 0.0
@@ -372,3 +380,4 @@ async def change_stream(service: LiveService, request: Request, cursor: int) -> 
             yield ": keep-alive\n\n"
         await asyncio.sleep(POLL_SECONDS)
         idle += POLL_SECONDS
+        unchecked += POLL_SECONDS

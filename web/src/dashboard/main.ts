@@ -265,6 +265,8 @@ function connect(): void {
     void refreshAll();
   });
   stream.addEventListener('change', (event) => void onChange(JSON.parse((event as MessageEvent).data) as ChangeMessage));
+  // The server ends the stream when the login ends (logout in another tab, expiry).
+  stream.addEventListener('logout', () => showLogin('Your login has ended; please log in again.'));
   stream.addEventListener('error', () => {
     if (source !== stream) return;
     setConnection(false, 'Live updates interrupted; reconnecting…');
