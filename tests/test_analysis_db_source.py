@@ -18,7 +18,7 @@ from babblelab.analysis.load import load_folder
 from babblelab.errors import UserError
 from babblelab.server.app import create_app
 from server_helpers import (  # noqa: F401  (db_url is a fixture)
-    BABBLELAB, bearer, create_study, db_url, right_object, stored_events, study_toml, wrong_object,
+    BABBLELAB, bearer, create_study, db_url, right_object, stored_events, wrong_object,
 )
 
 ANSWERS = [
