@@ -142,7 +142,8 @@ async def _drive(args) -> dict:
     acks: list[list] = []
     errors: list[dict] = []
     limits = httpx.Limits(max_connections=64)
-    async with httpx.AsyncClient(timeout=60, limits=limits) as http:
+    # A SIFT robot takes seconds of CPU to start (its visual development), so joins may be slow.
+    async with httpx.AsyncClient(timeout=600, limits=limits) as http:
         arrived = time.monotonic()
         arrivals = await asyncio.gather(*(_arrive(args, http) for _ in range(args.n)))
         arrival_s = time.monotonic() - arrived
@@ -235,14 +236,18 @@ def _run_one(backend: str, n: int, args) -> dict:
             try:
                 _wait_ready(f"http://127.0.0.1:{port}", server, workdir)
                 acks = workdir / "acks.json"
+                cpu_before = _cpu_seconds(server.pid)
                 driver = subprocess.run(
                     [sys.executable, __file__, "--drive", "--base", f"http://127.0.0.1:{port}", "--n", str(n),
                      "--duration", str(args.duration), "--think", str(args.think), "--iterations", str(args.iterations),
                      "--perception", args.perception, "--acks", str(acks)] + (["--images"] if args.images else []),
-                    capture_output=True, text=True, timeout=args.duration * 4 + 120)
+                    capture_output=True, text=True, timeout=args.duration * 4 + 900)
                 if driver.returncode != 0:
                     return {"backend": backend, "n": n, "error": driver.stderr[-2000:]}
                 result = json.loads(driver.stdout)
+                cpu = _cpu_seconds(server.pid) - cpu_before  # includes the arrival phase
+                result["server_cpu_s"] = round(cpu, 2)
+                result["server_cpu_ms_per_request"] = round(cpu * 1000 / max(1, result["gives"] + 2 * n), 2)
             finally:
                 server.terminate()
                 server.wait(timeout=20)
@@ -250,6 +255,12 @@ def _run_one(backend: str, n: int, args) -> dict:
             return {"backend": backend, "n": n, **result}
         finally:
             drop()
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process (Linux /proc), to tell server cost from machine load."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def _wait_ready(base: str, server: subprocess.Popen, workdir: Path) -> None:
