@@ -102,7 +102,9 @@ def test_analyze_database_equals_analyze_of_its_export(populated, tmp_path):
 
 def test_database_urls_are_recognised_and_bad_ones_refused(tmp_path, populated):
     assert is_database_url("sqlite:///x.sqlite") and is_database_url("postgresql+psycopg://u@h/db")
-    assert not is_database_url("exports/run1") and not is_database_url("https://example.org/data")
+    assert not is_database_url("exports/run1")
+    with pytest.raises(UserError, match="use sqlite:///FILE or postgresql"):
+        load_database("mysql://u@h/db", "srv")
     missing = tmp_path / "nope.sqlite"
     with pytest.raises(UserError, match="no SQLite database"):
         load_database(f"sqlite:///{missing}", "srv")

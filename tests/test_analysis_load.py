@@ -58,7 +58,9 @@ def test_missing_questionnaires_file_is_allowed(tmp_path):
     assert any("no questionnaires.csv" in note for note in data.notes)
 
 
-def test_database_urls_are_not_yet_supported():
+def test_database_urls_are_not_yet_supported_without_a_loader(monkeypatch):
+    # babblelab.analysis.db_source registers one (and the CLI imports it); without it, a clear error.
+    monkeypatch.setattr(load, "_SOURCE_LOADERS", [])
     with pytest.raises(UserError, match="not yet supported"):
         load.load_source("postgresql+psycopg://someone@localhost/babblelab", "pilot-2026")
 

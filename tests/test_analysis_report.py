@@ -328,7 +328,7 @@ def test_cli_writes_the_report(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv,message", [
     (["analyze", "/no/such/folder", "--out", "OUT"], "export folder not found"),
-    (["analyze", "sqlite:///babblelab.sqlite", "--out", "OUT"], "not yet supported"),
+    (["analyze", "sqlite:///no/such/babblelab.sqlite", "--out", "OUT"], "no SQLite database at no/such/babblelab.sqlite"),
     (["analyze", str(FIXTURE), "--out", "OUT", "--resamples", "5"], "--resamples must be at least 100"),
 ])
 def test_cli_bad_input_is_one_line_not_a_traceback(tmp_path, capsys, argv, message):

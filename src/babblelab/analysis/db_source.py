@@ -24,14 +24,10 @@ from babblelab.store import repo
 from babblelab.store.db import engine_from_url, read_only_factory
 from babblelab.store.export import build_records
 
-DATABASE_SCHEMES = ("sqlite", "postgresql")
-
-
 def is_database_url(source: str) -> bool:
-    """A URL whose scheme is a database we store studies in (``sqlite:``, ``postgresql+psycopg:``)."""
-    if "://" not in source:
-        return False
-    return source.split("://", 1)[0].split("+", 1)[0].lower() in DATABASE_SCHEMES
+    """Any ``scheme://`` source is taken as a database URL, so an unsupported one (``mysql://``,
+    ``https://``) gets the store's "use sqlite:///FILE or postgresql+psycopg://…" answer."""
+    return load.looks_like_url(source)
 
 
 def load_database(url: str, study: str | None = None) -> load.StudyData:
