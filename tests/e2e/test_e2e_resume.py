@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import httpx
 import pytest
 
 from e2e_support import Participant, SAM, Server, assert_stored, read_session, right_key, run_session
@@ -36,14 +37,35 @@ def caption(participant: Participant) -> str:
     return participant.page.locator(".caption").inner_text()
 
 
-def test_reload_mid_session_resumes_at_the_same_iteration(server: Server, context: Any) -> None:
+def gives_sent(participant: Participant) -> list[int]:
+    return [status for url, status, _ in participant.responses if url.endswith("/api/session/give")]
+
+
+def canvas_frames(participant: Participant, gap_ms: int = 600) -> tuple[bytes, bytes]:
+    canvas = participant.page.locator("canvas.stage")
+    first = canvas.screenshot()
+    participant.page.wait_for_timeout(gap_ms)
+    return first, canvas.screenshot()
+
+
+def test_reload_and_double_press_apply_each_give_once(server: Server, context: Any) -> None:
     study = server.studies["dot"]
     choose = right_key(server.db_url, study.toml)
     participant = start(server, context, study.slug)
-    participant.wait_after_give(participant.give(choose(participant, 1)))
+    participant.wait_ready(1)
+    # The control for the reduced-motion test: without it an idle robot breathes and looks around.
+    first, second = canvas_frames(participant)
+    assert first != second, "the idle robot should move (breathing, gaze)"
+
+    # 1 then 2 at once: the second press comes while the first give is under way and is ignored.
+    participant.page.keyboard.press("1")
+    participant.page.keyboard.press("2")
+    participant.wait_ready(2)
+    assert gives_sent(participant) == [200]
+    stored = read_session(server.db_url, participant.token())
+    assert [(g["iteration"], g["object"]) for g in stored.of("object_given")] == [(1, "cookie")]
 
     # A reload while the prompt of iteration 2 waits: same prompt, nothing written.
-    participant.wait_ready(2)
     word = participant.state()["word"]
     before = read_session(server.db_url, participant.token()).events
     resume_after_reload(participant)
@@ -65,19 +87,47 @@ def test_reload_mid_session_resumes_at_the_same_iteration(server: Server, contex
     assert [b["word"] for b in stored.of("babbled")][1:] == [word, reply["next"]["word"]]
 
 
-def canvas_frames(participant: Participant, gap_ms: int = 600) -> tuple[bytes, bytes]:
-    canvas = participant.page.locator("canvas.stage")
-    first = canvas.screenshot()
-    participant.page.wait_for_timeout(gap_ms)
-    return first, canvas.screenshot()
+def two_tabs_at_iteration_2(server: Server, context: Any) -> tuple[Participant, Participant]:
+    """One participant, two tabs of the same link (same localStorage, so the same session)."""
+    study = server.studies["dot"]
+    first = start(server, context, study.slug)
+    first.wait_after_give(first.give("1"))
+    second = Participant(context.new_page(), study.slug)
+    second.open(server.base)
+    second.tap_to_start("Tap to continue")
+    second.wait_ready(2)
+    first.wait_after_give(first.give("3"))  # the first tab answers iteration 2 with the teddy
+    return first, second
 
 
-def test_idle_robot_moves_without_reduced_motion(server: Server, context: Any) -> None:
-    """The control for the next test: an idle robot breathes and looks around."""
-    participant = start(server, context, server.studies["nondot"].slug)
-    participant.wait_ready(1)
-    first, second = canvas_frames(participant)
-    assert first != second, "the idle robot should move (breathing, gaze)"
+def test_a_stale_second_tab_catches_up_without_a_second_give(server: Server, context: Any) -> None:
+    first, second = two_tabs_at_iteration_2(server, context)
+    second.page.keyboard.press("1")  # the second tab still shows iteration 2
+    second.wait_ready(3)
+    assert second.state()["word"] == first.state()["word"]
+    stored = read_session(server.db_url, first.token())
+    assert [(g["iteration"], g["object"]) for g in stored.of("object_given")] == [(1, "cookie"), (2, "teddy")]
+    assert len(stored.of("outcome")) == 2 and len(stored.of("babbled")) == 3
+
+
+def test_a_give_for_an_answered_iteration_with_another_object_is_refused(server: Server) -> None:
+    """What the stale tab above needs from the server (HTTP only, so it costs no browser time).
+
+    Only an identical resend may be answered from the log. A different object for an answered
+    iteration comes from a stale tab; answering it 200 with the stored outcome makes that tab show
+    the teddy's feedback after a cookie, as if the cookie had caused it (GiveResponse does not say
+    which object it was for), which misleads a participant who is learning from feedback.
+    """
+    base = server.base
+    token = httpx.post(f"{base}/api/studies/{server.studies['dot'].slug}/join", json={}).json()["session_token"]
+    headers = {"Authorization": f"Bearer {token}"}
+    assert httpx.post(f"{base}/api/session/consent", headers=headers, json={}).status_code == 200
+    first = httpx.post(f"{base}/api/session/give", headers=headers, json={"iteration": 1, "object": "teddy"})
+    resend = httpx.post(f"{base}/api/session/give", headers=headers, json={"iteration": 1, "object": "teddy"})
+    assert first.status_code == resend.status_code == 200 and resend.json() == first.json()
+    other = httpx.post(f"{base}/api/session/give", headers=headers, json={"iteration": 1, "object": "cookie"})
+    assert other.status_code == 409, f"answered {other.status_code} {other.json()} for an object never given"
+    assert len(read_session(server.db_url, token).of("object_given")) == 1
 
 
 def test_reduced_motion_session_completes(server: Server, context: Any) -> None:
