@@ -62,8 +62,9 @@ def cli(*args: str, stdin: str | None = None) -> str:
 def dash_server(tmp_path):
     if not CHROMIUM.exists():
         pytest.skip("Debian chromium is not installed (apt-get install -y chromium)")
-    if not (STATIC_APP_DIR / "dashboard.html").is_file():
-        pytest.skip("web app not built (cd web && npm run build)")
+    if not (STATIC_APP_DIR / "dashboard.html").is_file():  # build it the README's way, never skip silently
+        subprocess.run(["npm", "run", "build"], cwd=REPO_ROOT / "web", check=True, capture_output=True, timeout=300)
+    assert (STATIC_APP_DIR / "dashboard.html").is_file(), "npm run build did not write dashboard.html"
     url = f"sqlite:///{tmp_path / 'dash.sqlite'}"
     (tmp_path / "study.toml").write_text(STUDY, encoding="utf-8")
     cli("study", "create", str(tmp_path / "study.toml"), "--db", url)
