@@ -81,7 +81,7 @@ class ChunkResult:
         return len(self.pvalues[CONVERGENCE])
 
 
-def test_keys(bootstrap: bool = False) -> list[tuple[str, str]]:
+def outcome_tests(bootstrap: bool = False) -> list[tuple[str, str]]:
     """(outcome, test) pairs in report order."""
     keys = [(outcome, test) for outcome in OUTCOMES for test in SAMPLE_TESTS]
     if bootstrap:
@@ -467,7 +467,7 @@ def simulate_power(design: PowerDesign, n_values: list[int], alpha: float = 0.05
     from babblelab.caregivers import load_caregiver
 
     load_caregiver(design.caregiver, design.caregiver_params)  # a bad name fails here, in one line
-    keys = test_keys(design.bootstrap_resamples > 0)
+    keys = outcome_tests(design.bootstrap_resamples > 0)
     pvalues = {n: {key: np.full(design.studies, np.nan) for key in keys} for n in n_values}
     totals = {n: {outcome: {label: (np.zeros(design.studies), np.zeros(design.studies, dtype=np.int64))
                             for label in ("dot", "nondot")} for outcome in (*OUTCOMES, "event")} for n in n_values}
@@ -552,7 +552,7 @@ def report(run: PowerRun, target: float = 0.8, inputs: dict | None = None) -> di
         "schema": SCHEMA,
         "simulated": True,
         "inputs": {**_inputs(run, target), **(inputs or {})},
-        "tests": [f"{outcome}.{test}" for outcome, test in test_keys(design.bootstrap_resamples > 0)],
+        "tests": [f"{outcome}.{test}" for outcome, test in outcome_tests(design.bootstrap_resamples > 0)],
         "studies": design.studies * len(run.n_values),
         "sessions": 2 * design.studies * sum(run.n_values),
         "seconds": round(run.seconds, 3),
