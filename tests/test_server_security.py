@@ -125,3 +125,21 @@ def test_access_log_lines_never_carry_a_websocket_token():
                                ("127.0.0.1:5000", "GET", "/ws/session?token=s3cr3t-T0ken&x=1", "1.1", 101), None)
     assert RedactTokens().filter(record)
     assert "s3cr3t" not in record.getMessage() and "token=REDACTED&x=1" in record.getMessage()
+
+
+def test_a_replaced_token_is_refused_even_while_its_session_is_cached(client):
+    admin = bearer(_login(client))
+    code = client.post("/api/admin/studies/srv/invites", headers=admin, json={"count": 1}).json()["invites"][0]["code"]
+    old = client.post("/api/studies/srv/join", json={"invite": code}).json()
+    client.post("/api/session/consent", headers=bearer(old["session_token"]), json={})
+    client.post("/api/session/give", headers=bearer(old["session_token"]), json={"iteration": 1, "object": "cookie"})
+    new = client.post("/api/studies/srv/join", json={"invite": code}).json()  # the link opened on another device
+    assert new["session_id"] == old["session_id"] and new["session_token"] != old["session_token"]
+    before = stored_events(client.db_url, old["session_id"])
+    for path, body in (("/api/session/give", {"iteration": 2, "object": "cookie"}),
+                       ("/api/session/give", {"iteration": 1, "object": "cookie"}),
+                       ("/api/session/consent", {})):
+        assert client.post(path, headers=bearer(old["session_token"]), json=body).status_code == 401
+    assert stored_events(client.db_url, old["session_id"]) == before
+    assert client.post("/api/session/give", headers=bearer(new["session_token"]),
+                       json={"iteration": 2, "object": "cookie"}).status_code == 200

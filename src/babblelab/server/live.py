@@ -78,18 +78,18 @@ def sound_url(sound: str) -> str:
 
 
 class SessionCache:
-    """LRU of engine sessions by id. ``take`` removes: the taker owns the object until ``put``."""
+    """LRU by key (engines by session id). ``take`` removes: the taker owns the object until ``put``."""
 
     def __init__(self, capacity: int = 5000):
-        self._items: OrderedDict[str, Session] = OrderedDict()
+        self._items: OrderedDict[str, Any] = OrderedDict()
         self._lock = threading.Lock()
         self._capacity = capacity
 
-    def take(self, session_id: str) -> Session | None:
+    def take(self, session_id: str) -> Any:
         with self._lock:
             return self._items.pop(session_id, None)
 
-    def put(self, session_id: str, session: Session) -> None:
+    def put(self, session_id: str, session: Any) -> None:
         with self._lock:
             self._items[session_id] = session
             self._items.move_to_end(session_id)
@@ -99,6 +99,10 @@ class SessionCache:
     def clear(self) -> None:
         with self._lock:
             self._items.clear()
+
+    def discard(self, key: str) -> None:
+        with self._lock:
+            self._items.pop(key, None)
 
 
 @dataclass
@@ -127,6 +131,7 @@ class LiveService:
         self.read = read_only_factory(engine)
         self.max_image_bytes = max_image_bytes
         self.cache = SessionCache(cache_size)
+        self._known: SessionCache = SessionCache(cache_size)  # token hash -> (session row, study) for the fast path
         self._studies: dict[int, Study] = {}
         self._studies_lock = threading.Lock()
         self._stripes = [threading.Lock() for _ in range(LOCK_STRIPES)]
@@ -181,7 +186,7 @@ class LiveService:
         return reply
 
     def state(self, token: str) -> SessionState:
-        return self._operate(token, lambda ctx: self._state(ctx))
+        return self._operate(token, lambda ctx: self._state(ctx), fast=False)
 
     def consent(self, token: str) -> SessionState:
         def op(ctx: Context) -> SessionState:
@@ -236,16 +241,57 @@ class LiveService:
 
     # Machinery --------------------------------------------------------------------------------
 
-    def _operate(self, token: str, op: Callable[[Context], T]) -> T:
+    def _operate(self, token: str, op: Callable[[Context], T], fast: bool = True) -> T:
         """Read, act, write (see the module docstring); an op that adds no event writes nothing."""
         if not token:
             raise ApiError(401, "missing session token (Authorization: Bearer <token>)")
+        token_hash = repo.hash_token(token)
         # Requests of one session queue here, so the second finds the first's engine in the
         # cache instead of replaying the whole log (seconds with SIFT) while the first runs.
-        with self._stripes[int(repo.hash_token(token)[:8], 16) % len(self._stripes)]:
-            return self._retry(lambda: self._attempt(token, op))
+        with self._stripes[int(token_hash[:8], 16) % len(self._stripes)]:
+            if fast:
+                done, result = self._fast_attempt(token, token_hash, op)
+                if done:
+                    return result
+            return self._retry(lambda: self._attempt(token, token_hash, op))
 
-    def _attempt(self, token: str, op: Callable[[Context], T]) -> T:
+    def _fast_attempt(self, token: str, token_hash: str, op: Callable[[Context], T]) -> tuple[bool, T | None]:
+        """A write on a cached session, skipping the read step: the write step's check that the
+        log still ends where the cached engine does (and that the token is still valid) is what
+        makes this safe. Anything unusual falls back to the full read-act-write cycle."""
+        known = self._known.take(token_hash)
+        if known is None:
+            return False, None
+        row, study = known
+        engine = self.cache.take(row.id)
+        if engine is None:
+            return False, None
+        last_seq = len(engine.events) - 1
+        ctx = Context(row, study, engine)
+        try:
+            result = op(ctx)
+        except Exception:
+            if len(engine.events) == last_seq + 1:
+                self.cache.put(row.id, engine)  # untouched; the full cycle will redo and answer
+            return False, None
+        new = engine.events[last_seq + 1:]
+        if not new and not ctx.updates:
+            self.cache.put(row.id, engine)
+            return False, None  # nothing to write means nothing checked the token: take the full cycle
+        try:
+            self.writer.run(lambda db: self._persist(db, token, row.id, last_seq, new, engine, ctx.updates))
+        except (ApiError, IntegrityError, LogMoved, OperationalError):
+            return False, None  # the engine (and row snapshot) are ahead of the log: both dropped
+        self._finish(token_hash, row, study, engine)
+        return True, result
+
+    def _finish(self, token_hash: str, row: SessionRow, study: Study, engine: Session) -> None:
+        # Pictures are in the images table once committed; the cached engine need not hold them.
+        getattr(engine, "images", {}).clear()
+        self.cache.put(row.id, engine)
+        self._known.put(token_hash, (row, study))
+
+    def _attempt(self, token: str, token_hash: str, op: Callable[[Context], T]) -> T:
         with self.read() as db, db.begin():
             found = repo.session_with_last_seq(db, token)
             if found is None:
@@ -272,9 +318,7 @@ class LiveService:
         new = engine.events[last_seq + 1:]
         if new or ctx.updates:
             self.writer.run(lambda db: self._persist(db, token, row.id, last_seq, new, engine, ctx.updates))
-        # Pictures are in the images table once committed; the cached engine need not hold them.
-        getattr(engine, "images", {}).clear()
-        self.cache.put(row.id, engine)
+        self._finish(token_hash, row, study, engine)
         return result
 
     def _persist(self, db: DBSession, token: str, session_id: str, last_seq: int, new: list[Event],
