@@ -129,14 +129,21 @@ class ATPCaregiver(BatchCaregiver):
         self.scale_r = np.ones(n)
         self.scale_p = np.ones(n)
 
+    # Tables are read through 2-D views whose rows are (session, word) or (session, outcome)
+    # pairs: one flat row index replaces a 3-D fancy index, several times cheaper.
+    def _word_rows(self, rows, word):
+        return rows * self.n_words + word
+
     def values(self, rows, word) -> np.ndarray:
         at = self._select(rows)
-        expected = self.expectancy[rows, word]
+        pairs = self._word_rows(rows, word)
+        expected = self.expectancy.reshape(-1, len(POSITIVE))[pairs]
         outcome_object = self.outcome_object[at]
         prospective = expected[:, 0, None] * outcome_object[:, 0]
         for e in range(1, expected.shape[1]):  # a sum over the short axis, column by column
-            prospective = prospective + expected[:, e, None] * outcome_object[:, e]
-        return (self.retrospective[rows, word] * self.scale_r[at, None]
+            prospective += expected[:, e, None] * outcome_object[:, e]
+        retrospective = self.retrospective.reshape(-1, self.n_objects)[pairs]
+        return (retrospective * self.scale_r[at, None]
                 + self.kappa * prospective * (self.scale_p[at] ** 2)[:, None])
 
     def choose(self, rows, iteration, word, need):
@@ -145,8 +152,10 @@ class ATPCaregiver(BatchCaregiver):
     def observe(self, rows, iteration, word, objects, reward, expression):
         self._forget(rows)
         scale = self.scale_r[self._select(rows)]
-        r = self.retrospective[rows, word, objects] * scale
-        self.retrospective[rows, word, objects] = (r + self.alpha * (reward - r)) / scale
+        flat = self._word_rows(rows, word) * self.n_objects + objects
+        table = self.retrospective.reshape(-1)
+        r = table[flat] * scale
+        table[flat] = (r + self.alpha * (reward - r)) / scale
         won = reward > 0
         if won.any():
             self._learn_outcome(rows[won], word[won], objects[won], expression[won] - 1)
@@ -163,13 +172,16 @@ class ATPCaregiver(BatchCaregiver):
                 scale[tiny] = 1.0
 
     def _learn_outcome(self, rows, word, objects, outcome):
+        k = len(POSITIVE)
         scale = self.scale_p[rows, None]
-        seen = np.eye(len(POSITIVE))[outcome]
-        e = self.expectancy[rows, word] * scale
-        self.expectancy[rows, word] = (e + self.alpha_e * (seen - e)) / scale
-        target = np.eye(self.n_objects)[objects]
-        x = self.outcome_object[rows, outcome] * scale
-        self.outcome_object[rows, outcome] = (x + self.alpha_x * (target - x)) / scale
+        pairs = self._word_rows(rows, word)
+        expectancy = self.expectancy.reshape(-1, k)
+        e = expectancy[pairs] * scale
+        expectancy[pairs] = (e + self.alpha_e * (np.eye(k)[outcome] - e)) / scale
+        outcome_rows = rows * k + outcome
+        outcome_object = self.outcome_object.reshape(-1, self.n_objects)
+        x = outcome_object[outcome_rows] * scale
+        outcome_object[outcome_rows] = (x + self.alpha_x * (np.eye(self.n_objects)[objects] - x)) / scale
 
 
 BUILTIN = {
