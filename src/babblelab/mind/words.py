@@ -35,6 +35,10 @@ class WordValues:
     pulls: np.ndarray
     wins: np.ndarray
 
+    def of_need(self, table: np.ndarray, rows: np.ndarray, need: np.ndarray) -> np.ndarray:
+        """``table[rows, need]`` (rows, words), through a 2-D view: cheaper than a 3-D fancy index."""
+        return table.reshape(-1, table.shape[2])[rows * table.shape[1] + need]
+
     @classmethod
     def zeros(cls, sessions: int, needs: int, words: int) -> "WordValues":
         shape = (sessions, needs, words)
@@ -94,7 +98,7 @@ def thompson_probabilities(wins: np.ndarray, pulls: np.ndarray) -> np.ndarray:
 
 def probabilities(policy: Policy, values: WordValues, rows: np.ndarray, need: np.ndarray) -> np.ndarray:
     """π(w | h) for each row's expressed need; shape (rows, words)."""
-    q = values.q[rows, need]
+    q = values.of_need(values.q, rows, need)
     if policy.name == "greedy":
         return greedy_probabilities(q)
     if policy.name == "epsilon_greedy":
@@ -102,9 +106,9 @@ def probabilities(policy: Policy, values: WordValues, rows: np.ndarray, need: np
     if policy.name == "softmax":
         return softmax_probabilities(q, policy.temperature)
     if policy.name == "ucb1":
-        return _uniform_over_best(ucb1_scores(q, values.pulls[rows, need], policy.ucb_c))
+        return _uniform_over_best(ucb1_scores(q, values.of_need(values.pulls, rows, need), policy.ucb_c))
     if policy.name == "thompson":
-        return thompson_probabilities(values.wins[rows, need], values.pulls[rows, need])
+        return thompson_probabilities(values.of_need(values.wins, rows, need), values.of_need(values.pulls, rows, need))
     raise ValueError(f"unknown policy {policy.name!r}")
 
 
@@ -120,8 +124,8 @@ def choose(policy: Policy, values: WordValues, rows: np.ndarray, need: np.ndarra
 
 
 def _thompson_draw(values, rows, need, streams, iteration):
-    wins = values.wins[rows, need]
-    losses = values.pulls[rows, need] - wins
+    wins = values.of_need(values.wins, rows, need)
+    losses = values.of_need(values.pulls, rows, need) - wins
     u = streams.uniform("policy", rows, iteration, np.arange(wins.shape[1]))
     theta = special.betaincinv(1.0 + wins, 1.0 + losses, u)
     return np.argmax(theta, axis=1)

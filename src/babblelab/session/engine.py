@@ -110,7 +110,7 @@ class Robot:
         self.clock[at] += ticks
         need = motivation.strongest_need(m, lambda tied: self.streams.uniform("need_tie", rows[tied], n[tied]))
         word, p_word = words.choose(self.policy, self.values, rows, need, self.streams, n)
-        known = self.values.wins[rows, need, word] > 0
+        known = self.values.wins.reshape(-1)[np.ravel_multi_index((rows, need, word), self.values.wins.shape)] > 0
         self.pending_need[at] = need
         self.pending_word[at] = word
         return Prompt(n, need, ticks, levels, m, word, p_word, known)
