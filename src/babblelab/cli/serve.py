@@ -49,5 +49,7 @@ def run(args: argparse.Namespace) -> int:
     app = create_app(args.db, max_image_bytes=args.max_image_bytes, audio_dir=args.audio_dir)
     logging.getLogger("uvicorn.access").addFilter(RedactTokens())
     uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level, access_log=not args.no_access_log,
-                ws_max_size=(args.max_image_bytes * 4) // 3 + BODY_OVERHEAD, timeout_graceful_shutdown=5)
+                ws_max_size=(args.max_image_bytes * 4) // 3 + BODY_OVERHEAD, timeout_graceful_shutdown=5,
+                # Messages are small JSON: compressing each costs more CPU than it saves on loopback or LAN.
+                ws_per_message_deflate=False)
     return 0
