@@ -129,11 +129,11 @@ def server(built_app: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterato
     workdir = tmp_path_factory.mktemp("e2e")
     db_url = f"sqlite:///{workdir / 'babblelab.sqlite'}"
     studies = {
-        # Seeds chosen so the first trials ask for all three needs (the screenshot test
-        # needs one positive DOT expression per need); any seed would pass the other tests.
+        # Any seeds pass: the screenshot test gives until every need has come up.
         "dot": create_study(db_url, workdir, "e2e-dot", "dot", 6, 5),
         "nondot": create_study(db_url, workdir, "e2e-nondot", "nondot", 6, 6),
         "shots": create_study(db_url, workdir, "e2e-shots", "dot", 24, 7),
+        "short": create_study(db_url, workdir, "e2e-short", "nondot", 3, 8),  # reduced motion: completing is the point
     }
     port = free_port()
     log = workdir / "serve.log"

@@ -48,7 +48,7 @@ def canvas_frames(participant: Participant, gap_ms: int = 600) -> tuple[bytes, b
     return first, canvas.screenshot()
 
 
-def test_reload_and_double_press_apply_each_give_once(server: Server, context: Any) -> None:
+def test_reload_double_press_and_second_tab_apply_each_give_once(server: Server, context: Any) -> None:
     study = server.studies["dot"]
     choose = right_key(server.db_url, study.toml)
     participant = start(server, context, study.slug)
@@ -86,32 +86,24 @@ def test_reload_and_double_press_apply_each_give_once(server: Server, context: A
     assert [b["iteration"] for b in stored.of("babbled")] == [1, 2, 3]
     assert [b["word"] for b in stored.of("babbled")][1:] == [word, reply["next"]["word"]]
 
-
-def two_tabs_at_iteration_2(server: Server, context: Any) -> tuple[Participant, Participant]:
-    """One participant, two tabs of the same link (same localStorage, so the same session)."""
-    study = server.studies["dot"]
-    first = start(server, context, study.slug)
-    first.wait_after_give(first.give("1"))
+    # The same link in a second tab (same localStorage, so the same session). The first tab
+    # answers iteration 3; the second, still showing it, gives too: no second give is stored,
+    # and the stale tab catches up with the next prompt.
     second = Participant(context.new_page(), study.slug)
     second.open(server.base)
     second.tap_to_start("Tap to continue")
-    second.wait_ready(2)
-    first.wait_after_give(first.give("3"))  # the first tab answers iteration 2 with the teddy
-    return first, second
-
-
-def test_a_stale_second_tab_catches_up_without_a_second_give(server: Server, context: Any) -> None:
-    first, second = two_tabs_at_iteration_2(server, context)
-    second.page.keyboard.press("1")  # the second tab still shows iteration 2
     second.wait_ready(3)
-    assert second.state()["word"] == first.state()["word"]
-    stored = read_session(server.db_url, first.token())
-    assert [(g["iteration"], g["object"]) for g in stored.of("object_given")] == [(1, "cookie"), (2, "teddy")]
-    assert len(stored.of("outcome")) == 2 and len(stored.of("babbled")) == 3
+    participant.wait_after_give(participant.give("3"))
+    second.page.keyboard.press("2")
+    second.wait_ready(4)
+    assert second.state()["word"] == participant.state()["word"]
+    stored = read_session(server.db_url, participant.token())
+    assert [(g["iteration"], g["object"]) for g in stored.of("object_given")][2:] == [(3, "teddy")]
+    assert len(stored.of("outcome")) == 3 and len(stored.of("babbled")) == 4
 
 
 def test_a_give_for_an_answered_iteration_with_another_object_is_refused(server: Server) -> None:
-    """What the stale tab above needs from the server (HTTP only, so it costs no browser time).
+    """What the stale second tab above needs from the server (HTTP only, so it costs no browser time).
 
     Only an identical resend may be answered from the log. A different object for an answered
     iteration comes from a stale tab; answering it 200 with the stored outcome makes that tab show
@@ -131,7 +123,7 @@ def test_a_give_for_an_answered_iteration_with_another_object_is_refused(server:
 
 
 def test_reduced_motion_session_completes(server: Server, context: Any) -> None:
-    study = server.studies["nondot"]
+    study = server.studies["short"]
     page = context.new_page()
     page.emulate_media(reduced_motion="reduce")
 
@@ -146,7 +138,7 @@ def test_reduced_motion_session_completes(server: Server, context: Any) -> None:
         server.base, context, study.slug, right_key(server.db_url, study.toml), audit=False,
         on_sam=reload_keeps_drafts, page=page, on_trial=still_when_idle)
     assert participant.page.evaluate("matchMedia('(prefers-reduced-motion: reduce)').matches")
-    assert_stored(read_session(server.db_url, participant.token()), replies, 6, code)
+    assert_stored(read_session(server.db_url, participant.token()), replies, 3, code)
 
 
 def still_when_idle(participant: Participant, iteration: int) -> None:
