@@ -37,7 +37,7 @@ CHROMIUM_ARGS = [
 ]
 
 # One condition per study, so each test knows its condition without peeking at the
-# allocation; six trials keep a keyboard session to ~25 s in software WebGL.
+# allocation; six trials keep a keyboard session to ~30 s in software WebGL.
 STUDY_TOML = """
 slug = "{slug}"
 title = "End-to-end test study ({condition})"

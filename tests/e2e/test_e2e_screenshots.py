@@ -1,6 +1,7 @@
 """Screenshots for a reviewer, written to artifacts/screenshots/ by the end-to-end run:
 the trial screen, the positive DOT expression of each need, the sad expression (the
-manikin screen is taken by test_e2e_session). Each is taken while its gesture plays.
+manikin screen is taken by test_e2e_session), each while its gesture plays; and the
+robot eye's stored 256x256 picture of each object.
 
 The robot's need is never shown to the participant, so the test reads it from the
 latest ``need_expressed`` event and gives the right object (or, once, a wrong one).
@@ -8,11 +9,13 @@ latest ``need_expressed`` event and gives the right object (or, once, a wrong on
 
 from __future__ import annotations
 
+import io
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
 import pytest
+from PIL import Image, ImageStat
 
 from e2e_support import Participant, Server, keys_by_need, read_session
 
@@ -88,3 +91,21 @@ def test_screenshots_of_trial_and_expressions(server: Server, context: Any, scre
         expression = "sad" if name == "sad" else name.split("-")[1]
         assert abs(moments[name] - POSE_AT_MS[expression]) < 50, (name, moments[name])
     print("gesture time (ms) in each screenshot:", moments)
+    save_what_the_robot_saw(read_session(server.db_url, participant.token()), screenshots)
+
+
+def save_what_the_robot_saw(stored: Any, folder: Path) -> None:
+    """The robot eye's picture of each object, as stored: it must show something, and each
+    object must look different (a mis-aimed eye would send the same empty view every time)."""
+    pictures = {}
+    for given in stored.of("object_given"):
+        view = given["view"]
+        if given["object"] not in pictures and view and view["kind"] == "image":
+            pictures[given["object"]] = stored.images[view["sha256"]]
+    assert set(pictures) == {"cookie", "drink", "teddy"}
+    for name, data in pictures.items():
+        (folder / f"eye-{name}.png").write_bytes(data)
+        with Image.open(io.BytesIO(data)) as image:
+            spread = ImageStat.Stat(image.convert("L")).stddev[0]
+        assert spread > 15, f"the robot's view of the {name} is nearly uniform (stddev {spread:.1f})"
+    assert len(set(pictures.values())) == 3
