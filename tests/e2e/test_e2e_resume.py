@@ -102,6 +102,38 @@ def test_reload_double_press_and_second_tab_apply_each_give_once(server: Server,
     assert len(stored.of("outcome")) == 3 and len(stored.of("babbled")) == 4
 
 
+def test_a_lost_reply_is_resent_unchanged_and_applied_once(server: Server, context: Any) -> None:
+    """The give reaches the server but every reply is lost on the way back (the route fetches
+    from the real server, then drops the answer). After the client's retries the app says the
+    connection was lost; the participant presses another key, and the app resends the first
+    choice, which the server answers from its log: one give stored, the first object."""
+    study = server.studies["dot"]
+    participant = start(server, context, study.slug)
+    page = participant.page
+    participant.wait_after_give(participant.give("3"))
+    participant.wait_ready(2)
+    reached: list[int] = []
+
+    def drop_reply(route: Any) -> None:
+        reached.append(route.fetch().status)  # the server has it
+        route.abort("connectionreset")
+
+    page.route("**/api/session/give", drop_reply)
+    page.keyboard.press("1")
+    status = page.locator(".trial-status")
+    status.filter(has_text="The connection was lost").wait_for(timeout=30_000)
+    assert "cookie" in status.inner_text()
+    assert len(reached) > 1 and set(reached) == {200}, reached  # retried, each answered
+    page.unroute("**/api/session/give")
+    page.keyboard.press("2")  # a different key: the app must resend the cookie, not give a drink
+    participant.wait_ready(3)
+    stored = read_session(server.db_url, participant.token())
+    assert [(g["iteration"], g["object"]) for g in stored.of("object_given")] == [(1, "teddy"), (2, "cookie")]
+    outcome = stored.of("outcome")[1]
+    shown = participant.state()["lastOutcome"]
+    assert (shown["iteration"], shown["reward"], shown["expression"]) == (2, outcome["reward"], outcome["expression"])
+
+
 def test_a_give_for_an_answered_iteration_with_another_object_is_refused(server: Server) -> None:
     """What the stale second tab above needs from the server (HTTP only, so it costs no browser time).
 
