@@ -5,7 +5,7 @@ An operation has three steps:
    in-memory engine from the cache if it holds exactly that log, else replay the log;
 2. act on the engine, outside any transaction (perception may take tens of ms and a
    new SIFT robot seconds, which must not hold SQLite's single write lock);
-3. write: in one transaction (group-committed on SQLite), check that the log still ends
+3. write: in one transaction (group-committed), check that the log still ends
    at the seq read in step 1, insert every event the engine has beyond it, commit, and
    only then reply.
 The in-memory ``Session`` is therefore a cache of the fold over the log. It is taken out
@@ -135,7 +135,7 @@ class LiveService:
         self._studies: dict[int, Study] = {}
         self._studies_lock = threading.Lock()
         self._stripes = [threading.Lock() for _ in range(LOCK_STRIPES)]
-        # Every write goes through one writer: group commit on SQLite, direct on PostgreSQL.
+        # Every write goes through one writer thread that group-commits (babblelab.store.writer).
         self.writer = writer_for(engine)
 
     # Studies ----------------------------------------------------------------------------------

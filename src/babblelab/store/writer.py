@@ -1,16 +1,19 @@
-"""Group commit: many small write transactions share one commit (one fsync).
+"""Group commit: many small write transactions share one commit.
 
-SQLite admits one writer at a time and, with ``synchronous=FULL``, every commit costs
-an fsync of the WAL (milliseconds on ordinary disks), which caps a server at a few
-hundred commits a second however fast the rest is. A single writer thread takes every
-write that is waiting, runs each in its own SAVEPOINT inside one transaction, commits
-once, and only then wakes the callers. So every caller still replies only after its
-events are durable, a failing unit (a 4xx, a unique violation) rolls back alone, and
-throughput grows with load instead of queueing behind fsyncs. Waiting writers no longer
-poll SQLite's busy handler either (it sleeps up to 100 ms between tries).
+A single writer thread takes every write unit that is waiting, runs each in its own
+SAVEPOINT inside one transaction, commits once, and only then wakes the callers. So every
+caller still replies only after its events are durable, a failing unit (a 4xx, a unique
+violation, a moved log) rolls back alone, and throughput grows with load instead of
+queueing behind commits.
 
-PostgreSQL commits concurrent transactions in parallel (and groups their WAL flushes
-itself), so there each unit runs directly in its own transaction.
+Why: SQLite admits one writer at a time and, with ``synchronous=FULL``, every commit
+fsyncs the WAL; waiting writers would poll SQLite's busy handler (sleeps of up to 100 ms).
+On PostgreSQL, measured with bench/serve.py at N = 200 on this 2-core machine, batching
+beat one transaction per request thread (p99 about 200 ms against 600-750 ms) because it
+cuts commits, round trips and GIL hand-offs between 40 request threads. The units are
+small (the engine works outside the transaction, see babblelab.server.live). Across
+processes on PostgreSQL, two batches that lock the same two sessions in opposite order
+can deadlock; PostgreSQL then fails one unit, which is retried from the log.
 """
 
 from __future__ import annotations
@@ -32,22 +35,8 @@ log = logging.getLogger("babblelab.store")
 MAX_BATCH = 128
 
 
-class DirectWriter:
-    """Each unit in its own transaction (PostgreSQL)."""
-
-    def __init__(self, engine: Engine):
-        self._factory = session_factory(engine)
-
-    def run(self, unit: Callable[[DBSession], T]) -> T:
-        with self._factory() as db, db.begin():
-            return unit(db)
-
-    def close(self) -> None:
-        pass
-
-
 class GroupWriter:
-    """Units from any thread, committed in batches by one writer thread (SQLite)."""
+    """Units from any thread, committed in batches by one writer thread."""
 
     def __init__(self, engine: Engine, max_batch: int = MAX_BATCH):
         self._factory = session_factory(engine)
@@ -107,6 +96,5 @@ class GroupWriter:
             future.set_exception(failure)
 
 
-def writer_for(engine: Engine) -> DirectWriter | GroupWriter:
-    # Measured: grouping PostgreSQL writes on one thread was slower than parallel transactions.
-    return GroupWriter(engine) if engine.dialect.name == "sqlite" else DirectWriter(engine)
+def writer_for(engine: Engine) -> GroupWriter:
+    return GroupWriter(engine)
