@@ -263,3 +263,13 @@ def test_the_light_hedges_g_form_returns_g_interval_and_warnings():
     g, ci, notes = stats.hedges_g(x, y, labels=("dot", "nondot"))
     full = stats.hedges_g_result(x, y)
     assert g == full.effect_size and ci == full.ci95 and notes == list(full.warnings)
+
+
+def test_constant_groups_have_exactly_zero_variance():
+    # Twenty copies of 0.8 have a floating-point variance of ~1e-32, not 0; the test must say
+    # "undefined", not report an astronomically large t with p = 0.
+    from babblelab.analysis.stats import welch_t
+
+    result = welch_t([0.8] * 20, [0.6] * 20)
+    assert math.isnan(result.statistic) and math.isnan(result.p_value)
+    assert any("zero variance" in w for w in result.warnings)

@@ -139,6 +139,17 @@ def hedges_g_result(x, y, labels: Sequence[str] = ("x", "y")) -> GroupComparison
                            "bias-corrected standardised mean difference (pooled SD)", tuple(notes), details)
 
 
+def _sum_of_squares(values: np.ndarray) -> float:
+    """Σ(v − mean)², exactly 0 for a constant sample.
+
+    Why: floating point leaves ~1e−32 for twenty copies of 0.8, which would make a t statistic
+    astronomically large instead of undefined; the power module's vectorised tests use the same rule.
+    """
+    if len(values) == 0 or np.all(values == values[0]):
+        return 0.0
+    return float(np.sum((values - values.mean()) ** 2))
+
+
 def _hedges_parts(x: np.ndarray, y: np.ndarray):
     n1, n2 = len(x), len(y)
     df = n1 + n2 - 2
@@ -147,7 +158,7 @@ def _hedges_parts(x: np.ndarray, y: np.ndarray):
         return *undefined, ["Hedges' g is undefined: a group is empty"], {}
     if df < 2:
         return *undefined, [f"Hedges' g is undefined with {n1 + n2} values in total (needs at least 4)"], {}
-    sum_squares = np.sum((x - x.mean()) ** 2) + np.sum((y - y.mean()) ** 2)
+    sum_squares = _sum_of_squares(x) + _sum_of_squares(y)
     pooled_sd = math.sqrt(sum_squares / df)
     if pooled_sd == 0:
         return *undefined, ["Hedges' g is undefined: every value within each group is identical (pooled SD 0)"], {}
@@ -171,7 +182,7 @@ def welch_t(x, y, labels: Sequence[str] = ("x", "y")) -> GroupComparison:
     if min(n1, n2) == 1:
         notes.append("Welch's t is undefined: a group with one value has no variance")
     elif n1 and n2:
-        share1, share2 = x.var(ddof=1) / n1, y.var(ddof=1) / n2
+        share1, share2 = _sum_of_squares(x) / (n1 - 1) / n1, _sum_of_squares(y) / (n2 - 1) / n2
         se = math.sqrt(share1 + share2)
         if se == 0:
             notes.append("Welch's t is undefined: both groups have zero variance")
