@@ -133,7 +133,6 @@ def server(built_app: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterato
         "dot": create_study(db_url, workdir, "e2e-dot", "dot", 6, 5),
         "nondot": create_study(db_url, workdir, "e2e-nondot", "nondot", 6, 6),
         "shots": create_study(db_url, workdir, "e2e-shots", "dot", 24, 7),
-        "short": create_study(db_url, workdir, "e2e-short", "nondot", 3, 8),  # reduced motion: completing is the point
     }
     port = free_port()
     log = workdir / "serve.log"

@@ -228,6 +228,14 @@ class Participant:
             MIN_TARGET_PX)
 
 
+def canvas_frames(participant: Participant, gap_ms: int = 600) -> tuple[bytes, bytes]:
+    """Two screenshots of the robot's canvas, ``gap_ms`` apart."""
+    canvas = participant.page.locator("canvas.stage")
+    first = canvas.screenshot()
+    participant.page.wait_for_timeout(gap_ms)
+    return first, canvas.screenshot()
+
+
 # A whole session -------------------------------------------------------------------------------
 
 SAM = {"valence": 4, "arousal": 2, "dominance": 5}

@@ -1,4 +1,4 @@
-"""Nothing lost on reload, and reduced motion honoured, in a real browser.
+"""Nothing lost or repeated, in a real browser: reloads, double presses, a second tab, lost replies.
 
 A reload re-reads ``GET /api/session`` only, so the stored log must not change, and the
 participant must land on the same prompt (same iteration, same word) after the new
@@ -12,7 +12,7 @@ from typing import Any
 import httpx
 import pytest
 
-from e2e_support import Participant, SAM, Server, assert_stored, read_session, right_key, run_session
+from e2e_support import Participant, Server, canvas_frames, read_session, right_key
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
 
@@ -39,13 +39,6 @@ def caption(participant: Participant) -> str:
 
 def gives_sent(participant: Participant) -> list[int]:
     return [status for url, status, _ in participant.responses if url.endswith("/api/session/give")]
-
-
-def canvas_frames(participant: Participant, gap_ms: int = 600) -> tuple[bytes, bytes]:
-    canvas = participant.page.locator("canvas.stage")
-    first = canvas.screenshot()
-    participant.page.wait_for_timeout(gap_ms)
-    return first, canvas.screenshot()
 
 
 def test_reload_double_press_and_second_tab_apply_each_give_once(server: Server, context: Any) -> None:
@@ -110,8 +103,7 @@ def test_a_lost_reply_is_resent_unchanged_and_applied_once(server: Server, conte
     study = server.studies["dot"]
     participant = start(server, context, study.slug)
     page = participant.page
-    participant.wait_after_give(participant.give("3"))
-    participant.wait_ready(2)
+    participant.wait_ready(1)
     reached: list[int] = []
 
     def drop_reply(route: Any) -> None:
@@ -126,12 +118,12 @@ def test_a_lost_reply_is_resent_unchanged_and_applied_once(server: Server, conte
     assert len(reached) > 1 and set(reached) == {200}, reached  # retried, each answered
     page.unroute("**/api/session/give")
     page.keyboard.press("2")  # a different key: the app must resend the cookie, not give a drink
-    participant.wait_ready(3)
+    participant.wait_ready(2)
     stored = read_session(server.db_url, participant.token())
-    assert [(g["iteration"], g["object"]) for g in stored.of("object_given")] == [(1, "teddy"), (2, "cookie")]
-    outcome = stored.of("outcome")[1]
+    assert [(g["iteration"], g["object"]) for g in stored.of("object_given")] == [(1, "cookie")]
+    outcome = stored.of("outcome")[0]
     shown = participant.state()["lastOutcome"]
-    assert (shown["iteration"], shown["reward"], shown["expression"]) == (2, outcome["reward"], outcome["expression"])
+    assert (shown["iteration"], shown["reward"], shown["expression"]) == (1, outcome["reward"], outcome["expression"])
 
 
 def test_a_give_for_an_answered_iteration_with_another_object_is_refused(server: Server) -> None:
@@ -152,28 +144,3 @@ def test_a_give_for_an_answered_iteration_with_another_object_is_refused(server:
     other = httpx.post(f"{base}/api/session/give", headers=headers, json={"iteration": 1, "object": "cookie"})
     assert other.status_code == 409, f"answered {other.status_code} {other.json()} for an object never given"
     assert len(read_session(server.db_url, token).of("object_given")) == 1
-
-
-def test_reduced_motion_session_completes(server: Server, context: Any) -> None:
-    study = server.studies["short"]
-    page = context.new_page()
-    page.emulate_media(reduced_motion="reduce")
-
-    def reload_keeps_drafts(participant: Participant) -> None:
-        # Questionnaire drafts survive a reload too (localStorage), then the run goes on.
-        participant.choose_radio("fieldset:has(input[data-dimension=valence])", SAM["valence"])
-        participant.page.reload()
-        participant.wait_screen("sam")
-        assert participant.page.locator("input[data-dimension=valence]:checked").get_attribute("value") == str(SAM["valence"])
-
-    participant, _audit, replies, code = run_session(
-        server.base, context, study.slug, right_key(server.db_url, study.toml), audit=False,
-        on_sam=reload_keeps_drafts, page=page, on_trial=still_when_idle)
-    assert participant.page.evaluate("matchMedia('(prefers-reduced-motion: reduce)').matches")
-    assert_stored(read_session(server.db_url, participant.token()), replies, 3, code)
-
-
-def still_when_idle(participant: Participant, iteration: int) -> None:
-    if iteration == 1:
-        first, second = canvas_frames(participant)
-        assert first == second, "with prefers-reduced-motion the idle robot must keep still"

@@ -13,7 +13,7 @@ from typing import Any
 
 import pytest
 
-from e2e_support import Participant, Server, assert_stored, read_session, right_key, run_session, wrong_key
+from e2e_support import SAM, Participant, Server, assert_stored, canvas_frames, read_session, right_key, run_session, wrong_key
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
 
@@ -53,15 +53,24 @@ def test_dot_session_by_keyboard(server: Server, context: Any, screenshots: Path
     print(f"dot session {time.monotonic() - started:.1f}s")
 
 
-def test_nondot_session_by_keyboard(server: Server, context: Any) -> None:
-    """Right and wrong gives alternate: sad for every wrong one, a positive expression otherwise."""
+def test_nondot_session_by_keyboard_with_reduced_motion(server: Server, context: Any) -> None:
+    """Right and wrong gives alternate: sad for every wrong one, a positive expression otherwise.
+
+    This participant's browser asks for reduced motion (one test for both, to keep the suite
+    short): the idle robot keeps still, and the session still completes. SAM drafts survive
+    a reload on the way.
+    """
     study = server.studies["nondot"]
     right = right_key(server.db_url, study.toml)
+    page = context.new_page()
+    page.emulate_media(reduced_motion="reduce")
 
     def alternate(participant: Participant, iteration: int) -> str:
         return right(participant, iteration) if iteration % 2 else wrong_key(server.db_url, study.toml, participant)
 
-    participant, audit, replies, code = run_session(server.base, context, study.slug, alternate)
+    participant, audit, replies, code = run_session(server.base, context, study.slug, alternate, page=page,
+                                                    on_trial=still_when_idle, on_sam=reload_keeps_drafts)
+    assert participant.page.evaluate("matchMedia('(prefers-reduced-motion: reduce)').matches")
     stored = read_session(server.db_url, participant.token())
     assert stored.condition == "nondot"
     assert_stored(stored, replies, 6, code)
@@ -72,3 +81,18 @@ def test_nondot_session_by_keyboard(server: Server, context: Any) -> None:
             assert outcome["reward"] == -1 and outcome["expression"] == "sad"
     audit.assert_clean()
     assert_nothing_failed(participant, stored)
+
+
+def still_when_idle(participant: Participant, iteration: int) -> None:
+    # The control is in test_e2e_resume: without reduced motion the idle robot moves.
+    if iteration == 1:
+        first, second = canvas_frames(participant)
+        assert first == second, "with prefers-reduced-motion the idle robot must keep still"
+
+
+def reload_keeps_drafts(participant: Participant) -> None:
+    """A choice on the manikin screen survives a reload (localStorage), then the run goes on."""
+    participant.choose_radio("fieldset:has(input[data-dimension=valence])", SAM["valence"])
+    participant.page.reload()
+    participant.wait_screen("sam")
+    assert participant.page.locator("input[data-dimension=valence]:checked").get_attribute("value") == str(SAM["valence"])

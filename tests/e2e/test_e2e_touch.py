@@ -26,7 +26,8 @@ def checked_screen(participant: Participant, screen: str) -> None:
 
 
 def test_phone_by_touch(server: Server, browser: Any, screenshots: Path) -> None:
-    context = browser.new_context(viewport={"width": 390, "height": 844}, device_scale_factor=2,
+    # Scale 1: the checks are in CSS px, and SwiftShader renders a quarter of the pixels of scale 2.
+    context = browser.new_context(viewport={"width": 390, "height": 844}, device_scale_factor=1,
                                   is_mobile=True, has_touch=True)
     try:
         study = server.studies["nondot"]
