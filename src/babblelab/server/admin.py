@@ -6,6 +6,7 @@ login). Participant tokens live in another table, so they are refused like any s
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 from fastapi import APIRouter, Depends, Query, Request, Response
@@ -37,8 +38,11 @@ ADMIN_ERRORS: dict[int | str, dict[str, Any]] = {
 }
 
 
-def router(service: LiveService) -> APIRouter:
-    api = APIRouter(prefix="/api/admin", tags=["admin"])
+def require_admin(service: LiveService) -> Callable[..., str]:
+    """A FastAPI dependency that returns the caller's admin token or answers 401.
+
+    Public so that other admin routers (the dashboard) share one check.
+    """
 
     def admin_token(request: Request, credentials: HTTPAuthorizationCredentials | None = Depends(admin_bearer)) -> str:
         token = credentials.credentials if credentials else request.cookies.get(COOKIE, "")
@@ -48,6 +52,13 @@ def router(service: LiveService) -> APIRouter:
             if repo.admin_by_token(db, token) is None:
                 raise ApiError(401, "admin login required (token unknown or expired)")
         return token
+
+    return admin_token
+
+
+def router(service: LiveService) -> APIRouter:
+    api = APIRouter(prefix="/api/admin", tags=["admin"])
+    admin_token = require_admin(service)
 
     @api.post("/login", response_model=LoginResponse, responses={401: ADMIN_ERRORS[401]})
     def login(body: LoginRequest, response: Response) -> LoginResponse:
