@@ -148,6 +148,10 @@ class Participant:
             arg=iteration, timeout=30_000)
         return self.state()["lastOutcome"]
 
+    def wait_announced(self, message: str) -> None:
+        """The aria-live region (#outcome) tells screen-reader users how the robot reacted."""
+        self.page.wait_for_function("m => document.getElementById('outcome').textContent === m", arg=message)
+
     def wait_after_give(self, reply: dict[str, Any]) -> None:
         """The feedback has finished: the next prompt, or the first questionnaire screen."""
         if reply["ended"]:
@@ -297,6 +301,7 @@ def run_session(base_url: str, context: Any, slug: str, choose: Any, audit: bool
         if iteration == 1:
             check("trial")
         reply = participant.give(choose(participant, iteration))
+        participant.wait_announced("The robot is happy" if reply["reward"] > 0 else "The robot is sad")
         if iteration == 1:
             check("feedback")  # the reply is in: status says happy/sad, the gesture plays
         replies.append(reply)

@@ -7,7 +7,6 @@ the flow, and every button, radio and checkbox is at least 44x44 CSS px.
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Any
 
@@ -35,10 +34,14 @@ def assert_nothing_failed(participant: Participant, stored: Any) -> None:
 
 
 def test_dot_session_by_keyboard(server: Server, context: Any, screenshots: Path) -> None:
+    """Every give is right, so every outcome must be the need's own DOT expression."""
     study = server.studies["dot"]
-    started = time.monotonic()
-    shoot = lambda p: p.page.screenshot(path=str(screenshots / "manikin.png"), full_page=True)
-    participant, audit, replies, code = run_session(server.base, context, study.slug, right_key(server.db_url, study.toml), on_sam=shoot)
+
+    def shoot(participant: Participant) -> None:
+        participant.page.screenshot(path=str(screenshots / "manikin.png"), full_page=True)
+
+    participant, audit, replies, code = run_session(server.base, context, study.slug,
+                                                    right_key(server.db_url, study.toml), on_sam=shoot)
     stored = read_session(server.db_url, participant.token())
     assert stored.condition == "dot"
     assert_stored(stored, replies, 6, code)
@@ -50,7 +53,9 @@ def test_dot_session_by_keyboard(server: Server, context: Any, screenshots: Path
     assert audit.measured > 20
     audit.assert_clean()
     assert_nothing_failed(participant, stored)
-    print(f"dot session {time.monotonic() - started:.1f}s")
+    # The debrief survives a reload, with the same code (the server holds it).
+    participant.page.reload()
+    assert participant.completion_code() == code
 
 
 def test_nondot_session_by_keyboard_with_reduced_motion(server: Server, context: Any) -> None:
