@@ -202,6 +202,7 @@ class LiveService:
         def op(ctx: Context) -> GiveResponse:
             stored = outcome_reply(ctx.engine.events, request.iteration)
             if stored is not None:
+                _check_same_object(ctx.engine.events, request)
                 return stored  # a resend: answered from the log, nothing applied
             self._check_can_give(ctx, request)
             # Only a client-measured time is recorded: the server's own clock is in the events' ``at``.
@@ -413,6 +414,16 @@ class LiveService:
 
 
 # Pure helpers ---------------------------------------------------------------------------------
+
+def _check_same_object(events: list[Event], request: GiveRequest) -> None:
+    """A resend repeats the give it resends; another object for an answered iteration is a
+    conflict, not a resend, and answering it with the stored outcome would mislead the client."""
+    given = next((e.data["object"] for e in reversed(events)
+                  if e.type == "object_given" and e.data.get("iteration") == request.iteration), None)
+    if given is not None and given != request.object:
+        raise ApiError(409, f"iteration {request.iteration} was already answered with {given!r}, "
+                            f"not {request.object!r}")
+
 
 def outcome_reply(events: list[Event], iteration: int) -> GiveResponse | None:
     """The reply to a give for ``iteration``, rebuilt from the log (None if not answered)."""
