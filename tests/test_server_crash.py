@@ -120,7 +120,8 @@ def _check_session(client: httpx.Client, admin: dict, url: str, body: dict, driv
     assert [kind for _, kind, _ in events].count("outcome") == done
 
     for iteration, outcome in driver.acked.items():  # nothing acknowledged was lost or changed
-        resent = client.post("/api/session/give", headers=headers, json={"iteration": iteration, "object": "cookie"})
+        resent = client.post("/api/session/give", headers=headers,
+                             json={"iteration": iteration, "object": driver.sent[iteration]})
         assert resent.json() == outcome
     assert _stored(url, session_id) == events  # …and the resends applied nothing
 

@@ -108,12 +108,16 @@ def test_a_resent_give_returns_the_stored_outcome_and_changes_nothing(client):
     token, session_id, headers = consented(client)
     first = client.post("/api/session/give", headers=headers, json={"iteration": 1, "object": "cookie"})
     events = stored_events(client.db_url, session_id)
-    for obj in ("cookie", "drink"):  # even a different object: iteration 1 is answered
-        again = client.post("/api/session/give", headers=headers, json={"iteration": 1, "object": obj})
-        assert again.status_code == 200 and again.json() == first.json()
+    again = client.post("/api/session/give", headers=headers, json={"iteration": 1, "object": "cookie"})
+    assert again.status_code == 200 and again.json() == first.json()
+    # another object for an answered iteration is not a resend but a conflict
+    other = client.post("/api/session/give", headers=headers, json={"iteration": 1, "object": "drink"})
+    assert other.status_code == 409
     client.app.state.service.cache.clear()  # and after a restart, from the log
-    again = client.post("/api/session/give", headers=headers, json={"iteration": 1, "object": "teddy"})
+    again = client.post("/api/session/give", headers=headers, json={"iteration": 1, "object": "cookie"})
     assert again.json() == first.json()
+    other = client.post("/api/session/give", headers=headers, json={"iteration": 1, "object": "teddy"})
+    assert other.status_code == 409
     assert stored_events(client.db_url, session_id) == events
 
 
@@ -352,30 +356,3 @@ def test_sift_perception_with_camera_images_replays_identically(db_url, tmp_path
         assert started["perception"] == "sift"
     app.state.engine.dispose()
 
-
-def test_a_resend_with_another_object_is_a_conflict_and_changes_nothing(tmp_path):
-    from fastapi.testclient import TestClient
-
-    from babblelab.server.app import create_app
-    from babblelab.store import open_store, repo
-    from babblelab.store.db import session_factory
-    from babblelab.study import parse_study
-
-    url = f"sqlite:///{tmp_path / 'conflict.sqlite'}"
-    text = 'slug = "conflict"\n'
-    engine = open_store(url)
-    with session_factory(engine)() as db, db.begin():
-        repo.create_study(db, parse_study(text), text)
-    engine.dispose()
-    with TestClient(create_app(url)) as client:
-        token = client.post("/api/studies/conflict/join").json()["session_token"]
-        auth = {"Authorization": f"Bearer {token}"}
-        client.post("/api/session/consent", json={}, headers=auth)
-        first = client.post("/api/session/give", json={"iteration": 1, "object": "cookie"}, headers=auth)
-        assert first.status_code == 200
-        before = client.get("/api/session", headers=auth).json()
-        again = client.post("/api/session/give", json={"iteration": 1, "object": "cookie"}, headers=auth)
-        assert again.json() == first.json()
-        other = client.post("/api/session/give", json={"iteration": 1, "object": "drink"}, headers=auth)
-        assert other.status_code == 409 and "already answered with 'cookie'" in other.json()["detail"]
-        assert client.get("/api/session", headers=auth).json() == before
