@@ -30,12 +30,11 @@ from typing import Any
 from fastapi import APIRouter, Depends, Header, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import StreamingResponse
-from fastapi.security import HTTPAuthorizationCredentials
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session as DBSession
 
 from babblelab.errors import UserError
-from babblelab.server.admin import ADMIN_ERRORS, COOKIE, admin_bearer
+from babblelab.server.admin import ADMIN_ERRORS, require_admin
 from babblelab.server.live import ApiError, LiveService
 from babblelab.session import Event, Session
 from babblelab.store import repo
@@ -56,7 +55,7 @@ MAX_CHANGES = 200  # per message; more means "many", and the page refetches its 
 def router(service: LiveService) -> APIRouter:
     """The dashboard routes on ``service`` (what ``create_app`` builds)."""
     api = APIRouter(prefix="/api/admin/dashboard", tags=["dashboard"], responses=ADMIN_ERRORS)
-    admin = admin_required(service)
+    admin = require_admin(service)
     cache = ResultCache()
 
     @api.get("/studies")
@@ -93,28 +92,6 @@ def router(service: LiveService) -> APIRouter:
                                  headers=headers)
 
     return api
-
-
-# Admin login -----------------------------------------------------------------------------------
-
-def admin_required(service: LiveService) -> Callable[..., str]:
-    """The admin check of ``server/admin.py``, on the same bearer scheme, cookie and token table.
-
-    (admin.py builds its check inside its router factory, so it cannot be imported; this is
-    the same rule: a bearer header or the login cookie, naming an unexpired admin token.
-    Participant tokens live in another table and are refused like any stranger's.)
-    """
-
-    def admin_token(request: Request, credentials: HTTPAuthorizationCredentials | None = Depends(admin_bearer)) -> str:
-        token = credentials.credentials if credentials else request.cookies.get(COOKIE, "")
-        if not token:
-            raise ApiError(401, "admin login required")
-        with service.read() as db, db.begin():
-            if repo.admin_by_token(db, token) is None:
-                raise ApiError(401, "admin login required (token unknown or expired)")
-        return token
-
-    return admin_token
 
 
 def _read(service: LiveService, query: Callable[[DBSession], Any]) -> Any:
