@@ -2,7 +2,7 @@
 
 ``SiftPerceiver`` keeps one independent visual system per session (a row per session id):
 its own copy of the codebook, which keeps adapting online, and its own perceptron weights.
-Every session of one seed and parameter set starts from the same pre-trained codebook (the
+Every session of one study (its seed) and parameter set starts from the same pre-trained codebook (the
 robot's "visual development"), computed once per process.
 
 Everything here is a pure function of the seed and the observations: replaying the same
@@ -131,7 +131,10 @@ class SiftPerceiver:
         self.session_ids = np.asarray(session_ids, dtype=np.int64).reshape(-1)
         rows = len(self.session_ids)
         units = params.som.units
-        development = visual_development(self.seed, params)
+        # Visual development belongs to the study's robot, not to one session: every session
+        # of a study starts from the same codebook, trained once per process (a live server
+        # would otherwise pre-train a codebook at every join).
+        development = visual_development(int(getattr(study, "seed", 0)), params)
         self._baseline = development.baseline
         self._codebooks = np.repeat(development.codebook[None], rows, axis=0)
         self._weights = np.zeros((rows, units + 1, len(self.needs)))
