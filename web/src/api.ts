@@ -54,6 +54,8 @@ interface GiveBody {
   iteration: number;
   object: ObjectId;
   image?: string;
+  /** Client-measured time from the prompt to the choice (ms); the export's reaction_time_ms. */
+  reaction_time_ms?: number;
 }
 
 export class ApiClient {
@@ -104,10 +106,10 @@ export class ApiClient {
    * first is in flight or after it failed, resends the first body unchanged, so a
    * double tap or a retry after a lost reply can never count as a second choice.
    */
-  give(iteration: number, object: ObjectId, image?: string): Promise<GiveReply> {
+  give(iteration: number, object: ObjectId, image?: string, reactionTimeMs?: number): Promise<GiveReply> {
     const previous = this.lastGive?.body.iteration === iteration ? this.lastGive : null;
     if (previous?.pending) return previous.reply;
-    const body = previous ? previous.body : withImage({ iteration, object }, image);
+    const body = previous ? previous.body : withReactionTime(withImage({ iteration, object }, image), reactionTimeMs);
     const entry = { body, reply: this.request<GiveReply>('POST', '/api/session/give', body), pending: true };
     const settle = () => {
       entry.pending = false;
@@ -154,6 +156,10 @@ export class ApiClient {
 
 function withImage(body: GiveBody, image?: string): GiveBody {
   return image ? { ...body, image } : body;
+}
+
+function withReactionTime(body: GiveBody, ms?: number): GiveBody {
+  return ms !== undefined && Number.isFinite(ms) && ms >= 0 ? { ...body, reaction_time_ms: Math.round(ms) } : body;
 }
 
 async function readDetail(response: Response): Promise<string> {

@@ -43,6 +43,8 @@ export class App {
   private spokenIteration: number | null = null;
   /** An object whose give never reached the server: the next give resends it. */
   private unsent: ObjectId | null = null;
+  /** When this page showed the pending prompt (and asked for its word): reaction times start here. */
+  private promptShown: { iteration: number; at: number } | null = null;
 
   constructor(private readonly d: AppDeps) {
     document.addEventListener('keydown', (event) => this.onKey(event));
@@ -191,6 +193,7 @@ export class App {
     view.title.textContent = `Round ${prompt.iteration}`;
     if (view.caption) view.caption.textContent = `The robot says: “${prompt.word}”`;
     if (!this.busy) view.status.textContent = 'Listen to the robot, then give it what you think it wants.';
+    if (!this.busy && this.promptShown?.iteration !== prompt.iteration) this.promptShown = { iteration: prompt.iteration, at: performance.now() };
     for (const button of view.buttons.values()) button.setAttribute('aria-disabled', String(this.busy));
     view.replay.setAttribute('aria-disabled', String(this.busy));
     void this.speak(false);
@@ -226,10 +229,13 @@ export class App {
     const prompt = this.server?.prompt;
     if (this.busy || !prompt || this.screen !== 'trial') return;
     const id = this.unsent ?? chosen;
+    // Measured at the choice, before the hand-over animation; a resend keeps its first body.
+    const shown = this.promptShown?.iteration === prompt.iteration ? this.promptShown.at : null;
+    const reactionTimeMs = shown === null ? undefined : performance.now() - shown;
     this.setBusy(true, `You gave the ${this.labelOf(id)}. The robot is looking at it…`);
     try {
       await this.stage?.give(id);
-      const reply = await this.d.api.give(prompt.iteration, id, this.see(id));
+      const reply = await this.d.api.give(prompt.iteration, id, this.see(id), reactionTimeMs);
       this.d.hook.lastGiveReplyAt = performance.now();
       this.unsent = null;
       if (reply.next) this.d.audio.preload(reply.next.audio_url); // ready when the feedback ends
