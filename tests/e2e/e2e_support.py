@@ -340,6 +340,9 @@ def assert_stored(stored: StoredSession, replies: list[dict[str, Any]], iteratio
     assert answers[0]["sam"] == SAM
     assert answers[0]["likert"] == LIKERT
     assert answers[0]["comments"] == COMMENT
+    # The export's reaction_time_ms comes only from the client: time from the prompt to the choice.
+    times = [g["reaction_time_ms"] for g in stored.of("object_given")]
+    assert all(isinstance(t, (int, float)) and 0 < t < 60_000 for t in times), f"reaction times {times}"
     views = [g["view"] for g in stored.of("object_given")]
     assert all(v and v["kind"] == "image" for v in views), views
     for view in views:

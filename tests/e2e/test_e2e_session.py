@@ -76,6 +76,9 @@ def test_nondot_session_by_keyboard_with_reduced_motion(server: Server, context:
     participant, audit, replies, code = run_session(server.base, context, study.slug, alternate, page=page,
                                                     on_trial=still_when_idle, on_sam=reload_keeps_drafts)
     assert participant.page.evaluate("matchMedia('(prefers-reduced-motion: reduce)').matches")
+    # still_when_idle waited >= 600 ms at the first prompt before the key press: the reaction time
+    # runs from the prompt to the choice, so it must include that wait.
+    assert read_session(server.db_url, participant.token()).of("object_given")[0]["reaction_time_ms"] >= 600
     stored = read_session(server.db_url, participant.token())
     assert stored.condition == "nondot"
     assert_stored(stored, replies, 6, code)
