@@ -305,6 +305,10 @@ def test_word_audio_is_spoken_and_cached(client, tmp_path):
     assert word.status_code == 200 and word.content[:4] == b"RIFF" and len(word.content) > 2000
     assert (tmp_path / "audio" / "words" / "nana.wav").read_bytes() == word.content
     assert client.get("/api/audio/word/NaNa.wav").status_code == 404
+    # only babbles (or a stored study's fixed words) are spoken: the cache cannot be filled at will
+    refused = client.get("/api/audio/word/hello.wav")
+    assert refused.status_code == 404 and "cannot babble" in refused.json()["detail"]
+    assert not (tmp_path / "audio" / "words" / "hello.wav").exists()
 
 
 def test_a_session_row_without_events_starts_lazily_like_a_fresh_robot(client):

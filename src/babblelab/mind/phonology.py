@@ -39,6 +39,12 @@ def syllable_table() -> tuple[tuple[str, ...], np.ndarray]:
     return tuple(syllables), np.asarray(weights)
 
 
+def is_babble(word: str) -> bool:
+    """True for a two-syllable word of this phonology ("nana", "wada")."""
+    syllables, _ = syllable_table()
+    return len(word) == 4 and word[:2] in syllables and word[2:] in syllables
+
+
 def _candidate_codes(seed: int, sessions: np.ndarray, lanes: np.ndarray) -> np.ndarray:
     """Candidate words (sessions, lanes) as syllable-pair codes; lane k is a session's k-th draw."""
     syllables, weights = syllable_table()

@@ -74,7 +74,7 @@ def create_app(db_url: str | None = None, *, engine: Engine | None = None,
     _websocket_route(app, service, max_image_bytes)
     app.include_router(admin.router(service))
     app.include_router(dashboard.router(service))
-    app.include_router(audio.router(audio_dir))
+    app.include_router(audio.router(audio_dir, service.fixed_vocabulary_words))
     _static_routes(app, Path(static_dir) if static_dir else STATIC_APP_DIR)
     return app
 

@@ -16,9 +16,12 @@ DEFAULT_AUDIO_DIR = Path("var") / "audio"
 CACHE_HEADERS = {"Cache-Control": "public, max-age=86400"}
 
 
-def router(audio_dir: str | Path | None = None) -> APIRouter:
+def router(audio_dir: str | Path | None = None, study_words=lambda: set()) -> APIRouter:
+    """``study_words()`` gives the fixed vocabularies of the stored studies: besides those, only
+    babbles of the robot's phonology are spoken, so a client cannot fill the cache with words."""
     from babblelab.bodies.sounds import EXPRESSIONS, feedback_sound
     from babblelab.bodies.speech import WordAudioCache, validate_word
+    from babblelab.mind.phonology import is_babble
 
     directory = Path(audio_dir or os.environ.get("BABBLELAB_AUDIO_DIR") or DEFAULT_AUDIO_DIR)
     words = WordAudioCache(directory / "words")
@@ -32,6 +35,8 @@ def router(audio_dir: str | Path | None = None) -> APIRouter:
             validate_word(word)
         except ValueError as error:
             raise ApiError(404, str(error)) from None
+        if not is_babble(word) and word not in await run_in_threadpool(study_words):
+            raise ApiError(404, f"{word!r} is not a word this robot can babble")
         data = await run_in_threadpool(words.get, word)
         return Response(data, media_type="audio/wav", headers=CACHE_HEADERS)
 

@@ -150,6 +150,12 @@ class LiveService:
                 self._studies[row.id] = study
         return study
 
+    def fixed_vocabulary_words(self) -> set[str]:
+        """Every word of the stored studies' fixed vocabularies (``vocabulary.words``)."""
+        with self.read() as db, db.begin():
+            studies = [self.study_of(row) for row in repo.list_studies(db)]
+        return {word for study in studies for word in (study.vocabulary.words or ())}
+
     def _study_by_id(self, db: DBSession, study_id: int) -> Study:
         with self._studies_lock:
             study = self._studies.get(study_id)
