@@ -307,7 +307,7 @@ def test_word_audio_is_spoken_and_cached(client, tmp_path):
     assert client.get("/api/audio/word/NaNa.wav").status_code == 404
     # only babbles (or a stored study's fixed words) are spoken: the cache cannot be filled at will
     refused = client.get("/api/audio/word/hello.wav")
-    assert refused.status_code == 404 and "cannot babble" in refused.json()["detail"]
+    assert refused.status_code == 404 and "not a word this robot can babble" in refused.json()["detail"]
     assert not (tmp_path / "audio" / "words" / "hello.wav").exists()
 
 
