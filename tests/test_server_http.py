@@ -90,6 +90,12 @@ def test_full_session_converges_by_the_end_rule_and_exports(client, tmp_path):
     out = tmp_path / "export"
     engine = open_store(client.db_url)
     export_study(engine, "srv", out)
+    from babblelab.store import repo
+    from babblelab.store.db import session_factory
+
+    with session_factory(engine)() as db:
+        counts = repo.session_counts(db, repo.study_by_slug(db, "srv").id)
+    assert counts == {"sessions": 1, "ended": 1, "pilot": 0}
     engine.dispose()
     trials = list(csv.DictReader((out / "trials.csv").open()))
     assert [(t["session"], t["iteration"], t["reward"], t["expression"]) for t in trials] == [

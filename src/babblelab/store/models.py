@@ -109,7 +109,7 @@ class SessionRow(Base):
     session_index: Mapped[int] = mapped_column(Integer)  # the participant's n-th session, from 0
     pilot: Mapped[bool] = mapped_column(Boolean, default=False)
     token_hash: Mapped[str] = mapped_column(String(64), unique=True)  # SHA-256 hex of the bearer token
-    status: Mapped[str] = mapped_column(String(20), default="active")  # active | ended
+    status: Mapped[str] = mapped_column(String(20), default="active")  # active | questionnaire | done
     completion_code: Mapped[str | None] = mapped_column(String(40), nullable=True)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
     ended_at: Mapped[datetime | None] = mapped_column(UTCDateTime, nullable=True)

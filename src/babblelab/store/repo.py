@@ -86,6 +86,11 @@ def study_by_id(db: DBSession, study_id: int) -> StudyRow:
     return db.get_one(StudyRow, study_id)
 
 
+# A session's row status: "active" while trials go on; after the last trial "questionnaire"
+# (answers pending) or "done".
+ENDED_STATUSES = ("questionnaire", "done")
+
+
 def session_counts(db: DBSession, study_id: int) -> dict[str, int]:
     rows = db.execute(
         select(SessionRow.pilot, SessionRow.status, func.count())
@@ -95,7 +100,7 @@ def session_counts(db: DBSession, study_id: int) -> dict[str, int]:
     for pilot, status, n in rows:
         counts["sessions"] += n
         counts["pilot"] += n if pilot else 0
-        counts["ended"] += n if status == "ended" else 0
+        counts["ended"] += n if status in ENDED_STATUSES else 0
     return counts
 
 
