@@ -12,7 +12,6 @@ import os
 import shutil
 import socket
 import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -20,14 +19,13 @@ from pathlib import Path
 import httpx
 import pytest
 
-from e2e_support import AXE_JS, Server, Study
+from e2e_support import AXE_JS, BABBLELAB, Server, Study
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 WEB_DIR = REPO_ROOT / "web"
 APP_INDEX = REPO_ROOT / "src" / "babblelab" / "server" / "static" / "app" / "index.html"
 SCREENSHOTS = REPO_ROOT / "artifacts" / "screenshots"
 CHROMIUM = os.environ.get("BABBLELAB_CHROMIUM", "/usr/bin/chromium")
-BABBLELAB = str(Path(sys.executable).with_name("babblelab"))  # the installed entry point
 
 # Flags that make Debian's chromium render WebGL headless on a machine without a GPU.
 CHROMIUM_ARGS = [

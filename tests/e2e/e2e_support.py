@@ -12,6 +12,7 @@ import hashlib
 import io
 import json
 import subprocess
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,7 @@ from sqlalchemy import create_engine, text
 
 from babblelab.study import parse_study
 
+BABBLELAB = str(Path(sys.executable).with_name("babblelab"))  # the installed entry point
 AXE_JS = Path(__file__).resolve().parents[2] / "web" / "node_modules" / "axe-core" / "axe.min.js"
 WCAG_TAGS = ["wcag2a", "wcag2aa", "wcag21a", "wcag21aa", "wcag22aa"]
 MIN_TARGET_PX = 44

@@ -7,12 +7,14 @@ the flow, and every button, radio and checkbox is at least 44x44 CSS px.
 
 from __future__ import annotations
 
+import csv
+import subprocess
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-from e2e_support import SAM, Participant, Server, assert_stored, canvas_frames, read_session, right_key, run_session, wrong_key
+from e2e_support import BABBLELAB, COMMENT, LIKERT, SAM, Participant, Server, assert_stored, canvas_frames, read_session, right_key, run_session, wrong_key
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
 
@@ -33,7 +35,22 @@ def assert_nothing_failed(participant: Participant, stored: Any) -> None:
         assert audio[name][0] == 200 and audio[name][1].startswith("audio/"), (name, audio[name])
 
 
-def test_dot_session_by_keyboard(server: Server, context: Any, screenshots: Path) -> None:
+def assert_exported(server: Server, slug: str, stored: Any, out: Path) -> None:
+    """The tidy export (``babblelab export``) carries the browser's trials and answers."""
+    done = subprocess.run([BABBLELAB, "export", slug, "--db", server.db_url, "--out", str(out / "export")],
+                          capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+    trials = [t for t in csv.DictReader((out / "export" / "trials.csv").open()) if t["session"] == stored.id]
+    given = stored.of("object_given")
+    assert [(t["iteration"], t["object"]) for t in trials] == [(str(g["iteration"]), g["object"]) for g in given]
+    assert [float(t["reaction_time_ms"]) for t in trials] == [g["reaction_time_ms"] for g in given]
+    answers = [a for a in csv.DictReader((out / "export" / "questionnaires.csv").open()) if a["session"] == stored.id]
+    assert len(answers) == 1
+    assert (answers[0]["sam_valence"], answers[0]["likert_appearance"], answers[0]["comments"]) == (
+        str(SAM["valence"]), str(LIKERT["appearance"]), COMMENT)
+
+
+def test_dot_session_by_keyboard(server: Server, context: Any, screenshots: Path, tmp_path: Path) -> None:
     """Every give is right, so every outcome must be the need's own DOT expression."""
     study = server.studies["dot"]
 
@@ -53,6 +70,7 @@ def test_dot_session_by_keyboard(server: Server, context: Any, screenshots: Path
     assert audit.measured > 20
     audit.assert_clean()
     assert_nothing_failed(participant, stored)
+    assert_exported(server, study.slug, stored, tmp_path)
     # The debrief survives a reload, with the same code (the server holds it).
     participant.page.reload()
     assert participant.completion_code() == code
