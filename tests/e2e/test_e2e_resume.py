@@ -80,8 +80,8 @@ def test_reload_double_press_and_second_tab_apply_each_give_once(server: Server,
     assert [b["word"] for b in stored.of("babbled")][1:] == [word, reply["next"]["word"]]
 
     # The same link in a second tab (same localStorage, so the same session). The first tab
-    # answers iteration 3; the second, still showing it, gives too: no second give is stored,
-    # and the stale tab catches up with the next prompt.
+    # answers iteration 3; the second, still showing it, gives another object: it is refused,
+    # nothing is stored, and the stale tab catches up with the next prompt.
     second = Participant(context.new_page(), study.slug)
     second.open(server.base)
     second.tap_to_start("Tap to continue")
@@ -90,6 +90,9 @@ def test_reload_double_press_and_second_tab_apply_each_give_once(server: Server,
     second.page.keyboard.press("2")
     second.wait_ready(4)
     assert second.state()["word"] == participant.state()["word"]
+    # Refused (409), so the stale tab shows no feedback: the robot's reaction was to the teddy.
+    assert gives_sent(second) == [409]
+    assert second.state()["lastOutcome"] is None
     stored = read_session(server.db_url, participant.token())
     assert [(g["iteration"], g["object"]) for g in stored.of("object_given")][2:] == [(3, "teddy")]
     assert len(stored.of("outcome")) == 3 and len(stored.of("babbled")) == 4
