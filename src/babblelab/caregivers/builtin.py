@@ -172,16 +172,16 @@ class ATPCaregiver(BatchCaregiver):
                 scale[tiny] = 1.0
 
     def _learn_outcome(self, rows, word, objects, outcome):
+        # v ← v + α(onehot − v) = (1 − α)v + α·onehot: shrink the row, then add at one entry
+        # (α divided by the stored scale, since tables hold true values / scale).
         k = len(POSITIVE)
-        scale = self.scale_p[rows, None]
+        boost_e, boost_x = self.alpha_e / self.scale_p[rows], self.alpha_x / self.scale_p[rows]
         pairs = self._word_rows(rows, word)
-        expectancy = self.expectancy.reshape(-1, k)
-        e = expectancy[pairs] * scale
-        expectancy[pairs] = (e + self.alpha_e * (np.eye(k)[outcome] - e)) / scale
+        self.expectancy.reshape(-1, k)[pairs] *= 1.0 - self.alpha_e
+        self.expectancy.reshape(-1)[pairs * k + outcome] += boost_e
         outcome_rows = rows * k + outcome
-        outcome_object = self.outcome_object.reshape(-1, self.n_objects)
-        x = outcome_object[outcome_rows] * scale
-        outcome_object[outcome_rows] = (x + self.alpha_x * (np.eye(self.n_objects)[objects] - x)) / scale
+        self.outcome_object.reshape(-1, self.n_objects)[outcome_rows] *= 1.0 - self.alpha_x
+        self.outcome_object.reshape(-1)[outcome_rows * self.n_objects + objects] += boost_x
 
 
 BUILTIN = {

@@ -47,17 +47,26 @@ def is_babble(word: str) -> bool:
 
 def _candidate_codes(seed: int, sessions: np.ndarray, lanes: np.ndarray) -> np.ndarray:
     """Candidate words (sessions, lanes) as syllable-pair codes; lane k is a session's k-th draw."""
-    syllables, weights = syllable_table()
-    cumulative = np.cumsum(weights)
+    syllables, _ = syllable_table()
     # One 64-bit hash per candidate gives its three 21-bit uniforms (first syllable,
     # reduplicate or not, second syllable): a third of the hashing of three draws.
     bits = rng.hash64(seed, sessions[:, None], lanes[None, :], "vocabulary")
-    mask, scale = np.uint64((1 << 21) - 1), 1.0 / (1 << 21)
-    u = [((bits >> np.uint64(21 * k)) & mask).astype(np.float64) * scale for k in range(3)]
-    first = np.minimum(np.searchsorted(cumulative, u[0] * cumulative[-1], side="right"), len(syllables) - 1)
-    second = np.minimum(np.searchsorted(cumulative, u[2] * cumulative[-1], side="right"), len(syllables) - 1)
-    second = np.where(u[1] < REDUPLICATED_SHARE, first, second)
+    mask = np.uint64((1 << 21) - 1)
+    u = [((bits >> np.uint64(21 * k)) & mask).astype(np.int64) for k in range(3)]
+    syllable_of = _syllable_of_bits()
+    first, second = syllable_of[u[0]], syllable_of[u[2]]
+    second = np.where(u[1] < REDUPLICATED_SHARE * (1 << 21), first, second)
     return first * len(syllables) + second
+
+
+@lru_cache(maxsize=1)
+def _syllable_of_bits() -> np.ndarray:
+    """The syllable drawn by each 21-bit uniform: a lookup table, computed once per process."""
+    syllables, weights = syllable_table()
+    cumulative = np.cumsum(weights)
+    u = np.arange(1 << 21, dtype=np.float64) * (1.0 / (1 << 21))
+    index = np.searchsorted(cumulative, u * cumulative[-1], side="right")
+    return np.minimum(index, len(syllables) - 1).astype(np.int16)
 
 
 def _first_distinct(codes: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:

@@ -135,8 +135,10 @@ class Robot:
         reward = np.where(satisfied == need, 1, -1)
         words.update(self.values, rows, need, word, reward, self.policy.alpha)
         self.levels[at] = motivation.consume(self.levels[at], response)
-        self.fulfilled[rows, need] += reward > 0
-        self.reward_sums[rows, n] = self.reward_sums[rows, n - 1] + reward
+        # Flat indices into the 2-D tables: cheaper than paired fancy indexing.
+        self.fulfilled.reshape(-1)[rows * self.fulfilled.shape[1] + need] += reward > 0
+        sums, width = self.reward_sums.reshape(-1), self.reward_sums.shape[1]
+        sums[rows * width + n] = sums[rows * width + n - 1] + reward
         self.iteration[at] = n
         self.pending_need[at] = -1
         self.pending_word[at] = -1

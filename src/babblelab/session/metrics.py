@@ -24,7 +24,8 @@ def mar_curve(rewards, window: int = 5) -> np.ndarray:
 def mar_at(cumulative: np.ndarray, rows: np.ndarray, n: np.ndarray, window: int) -> np.ndarray:
     """MAR_n per row from running sums ``cumulative`` (sessions, T + 1); ``n`` is 1-based."""
     start = np.maximum(n - window, 0)
-    return (cumulative[rows, n] - cumulative[rows, start]) / (n - start)
+    flat, base = cumulative.reshape(-1), rows * cumulative.shape[1]
+    return (flat[base + n] - flat[base + start]) / (n - start)
 
 
 def convergence_time(mar, window: int = 5, criterion: float = 0.9) -> int | None:
