@@ -119,3 +119,12 @@ def test_q_update_rule():
     # 0 → 0.3 → 0.3 + 0.3(−1 − 0.3) = −0.09
     assert values.q[0, 1, 2] == pytest.approx(-0.09)
     assert values.pulls[0, 1, 2] == 2 and values.wins[0, 1, 2] == 1
+
+
+def test_consuming_one_affordance_equals_the_full_ris_update():
+    levels = np.array([[0.2, 0.9, 0.5], [0.7, 0.1, 0.95]])
+    ris = np.array([[0.0, 0.5, 0.0], [0.0, 0.0, 0.5]])
+    expected = motivation.consume(levels, ris)
+    motivation.consume_one(levels, np.array([0, 1]), np.array([1, 2]), 0.5)
+    assert np.array_equal(levels, expected)
+    assert levels.tolist() == [[0.2, 1.0, 0.5], [0.7, 0.1, 1.0]]  # capped at x* = 1

@@ -55,12 +55,15 @@ def wait_for_need(levels: np.ndarray, stimulus: np.ndarray, decay: np.ndarray, t
         exact = (levels - target) / decay
     # The tolerance keeps 15.000000000000002 from becoming 16; the check below then
     # adds the one tick back wherever rounding really left m a hair below θ.
-    per_need = np.where(target < 0.0, np.inf, np.ceil(np.maximum(exact - 1e-9, 0.0)))
+    per_need = np.ceil(np.maximum(exact - 1e-9, 0.0))
+    if not np.all(target >= 0.0):  # θ above 1 + s_i: need i alone can never get there
+        per_need = np.where(target < 0.0, np.inf, per_need)
     ticks = np.minimum(row_min(per_need), max_ticks).astype(np.int64)
     after = decayed(levels, ticks, decay)
     m = motivation(after, stimulus)
-    short = np.flatnonzero((row_max(m) < threshold) & (ticks < max_ticks))
-    if len(short):
+    short = row_max(m) < threshold
+    if short.any():
+        short = np.flatnonzero(short & (ticks < max_ticks))
         ticks[short] += 1
         after[short] = decayed(levels[short], ticks[short], decay)
         m[short] = motivation(after[short], stimulus[short])
@@ -109,3 +112,11 @@ def strongest_need(m: np.ndarray, tie_uniform) -> np.ndarray:
 def consume(levels: np.ndarray, response: np.ndarray) -> np.ndarray:
     """Apply the internal-state response of an object: x ← min(1, x + RIS)."""
     return np.minimum(IDEAL, levels + response)
+
+
+def consume_one(levels: np.ndarray, rows: np.ndarray, need: np.ndarray, amount: float) -> None:
+    """``consume`` in place for objects whose RIS is ``amount`` on one need and 0 elsewhere
+    (every object of a study has one affordance): only that entry can change."""
+    flat = levels.reshape(-1)
+    index = rows * levels.shape[1] + need
+    flat[index] = np.minimum(IDEAL, flat[index] + amount)

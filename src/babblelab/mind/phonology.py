@@ -71,9 +71,14 @@ def _syllable_of_bits() -> np.ndarray:
 
 def _first_distinct(codes: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
     """The first ``size`` distinct codes of each row in lane order, and which rows have enough."""
-    lanes = codes.shape[1]
-    earlier = np.tril(np.ones((lanes, lanes), dtype=bool), k=-1)  # earlier[j, i]: lane i comes before j
-    repeated = ((codes[:, :, None] == codes[:, None, :]) & earlier[None]).any(axis=2)
+    # A stable sort puts equal codes next to each other in lane order, so a code is a repeat
+    # exactly when it equals its sorted predecessor.
+    order = np.argsort(codes, axis=1, kind="stable")
+    ordered = np.take_along_axis(codes, order, axis=1)
+    repeat_sorted = np.zeros(codes.shape, dtype=bool)
+    repeat_sorted[:, 1:] = ordered[:, 1:] == ordered[:, :-1]
+    repeated = np.empty_like(repeat_sorted)
+    np.put_along_axis(repeated, order, repeat_sorted, axis=1)
     fresh = ~repeated
     rank = np.cumsum(fresh, axis=1)
     keep = fresh & (rank <= size)

@@ -35,6 +35,11 @@ class WordValues:
     pulls: np.ndarray
     wins: np.ndarray
 
+    def flat_index(self, rows: np.ndarray, need: np.ndarray, word: np.ndarray) -> np.ndarray:
+        """Positions of (row, need, word) in the flattened tables."""
+        _, needs, words = self.q.shape
+        return (rows * needs + need) * words + word
+
     def of_need(self, table: np.ndarray, rows: np.ndarray, need: np.ndarray) -> np.ndarray:
         """``table[rows, need]`` (rows, words), through a 2-D view: cheaper than a 3-D fancy index."""
         return table.reshape(-1, table.shape[2])[rows * table.shape[1] + need]
@@ -135,7 +140,7 @@ def update(values: WordValues, rows: np.ndarray, need: np.ndarray, word: np.ndar
            reward: np.ndarray, alpha: float) -> None:
     """Q[h, w] ← Q[h, w] + α(r − Q[h, w]), plus the counts UCB1 and Thompson use."""
     # One flat index serves all three tables (cheaper than three 3-D fancy indexings).
-    flat = np.ravel_multi_index((rows, need, word), values.q.shape)
+    flat = values.flat_index(rows, need, word)
     q_flat, pulls_flat, wins_flat = values.q.reshape(-1), values.pulls.reshape(-1), values.wins.reshape(-1)
     q = q_flat[flat]
     q_flat[flat] = q + alpha * (reward - q)

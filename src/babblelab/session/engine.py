@@ -16,6 +16,7 @@ import numpy as np
 from babblelab.mind import feedback, motivation, rng, words
 from babblelab.mind.perception import make_perceiver
 from babblelab.mind.phonology import Vocabularies, vocabularies
+from babblelab.mind.rowwise import row_min
 from babblelab.session.metrics import mar_at
 
 END_REASONS = ("", "converged", "needs_fulfilled", "max_iterations", "abandoned")
@@ -110,7 +111,7 @@ class Robot:
         self.clock[at] += ticks
         need = motivation.strongest_need(m, lambda tied: self.streams.uniform("need_tie", rows[tied], n[tied]))
         word, p_word = words.choose(self.policy, self.values, rows, need, self.streams, n)
-        known = self.values.wins.reshape(-1)[np.ravel_multi_index((rows, need, word), self.values.wins.shape)] > 0
+        known = self.values.wins.reshape(-1)[self.values.flat_index(rows, need, word)] > 0
         self.pending_need[at] = need
         self.pending_word[at] = word
         return Prompt(n, need, ticks, levels, m, word, p_word, known)
@@ -129,12 +130,13 @@ class Robot:
         at = self._select(rows)
         n = self.iteration[at] + 1
         need, word = self.pending_need[at].copy(), self.pending_word[at].copy()  # a view when at is a slice
-        response = self.response[objects]
+        # RIS: the object's internal-state response (the satiation of its one affordance need).
+        response = self.response[objects] if self.perceiver.needs_views else None
         predicted = self.perceiver.observe(rows, objects, views, response)
         satisfied = self.affordance[objects]
         reward = np.where(satisfied == need, 1, -1)
         words.update(self.values, rows, need, word, reward, self.policy.alpha)
-        self.levels[at] = motivation.consume(self.levels[at], response)
+        motivation.consume_one(self.levels, rows, satisfied, self.study.motivation.satiation)
         # Flat indices into the 2-D tables: cheaper than paired fancy indexing.
         self.fulfilled.reshape(-1)[rows * self.fulfilled.shape[1] + need] += reward > 0
         sums, width = self.reward_sums.reshape(-1), self.reward_sums.shape[1]
@@ -155,7 +157,7 @@ class Robot:
             done = long_enough & (n >= end.window) & (mar >= end.criterion)
             reason = np.where(done, END_REASONS.index("converged"), 0)
         elif end.rule == "needs_fulfilled":
-            done = long_enough & (self.fulfilled[rows] >= end.fulfilled_times).all(axis=1)
+            done = long_enough & (row_min(self.fulfilled[rows]) >= end.fulfilled_times)
             reason = np.where(done, END_REASONS.index("needs_fulfilled"), 0)
         else:
             reason = np.zeros(len(rows), dtype=np.int64)

@@ -27,7 +27,8 @@ class SymbolicPerceiver:
     def stimulus(self) -> np.ndarray:
         return np.broadcast_to(self._stimulus, (self._rows, len(self._stimulus)))
 
-    def observe(self, rows: np.ndarray, objects: np.ndarray, views, ris: np.ndarray) -> np.ndarray:
+    def observe(self, rows: np.ndarray, objects: np.ndarray, views, ris: np.ndarray | None) -> np.ndarray:
+        """The need each object satisfies; told, not seen, so views and RIS are not needed."""
         return self._affordance[objects]
 
     def state_digest(self) -> str:
