@@ -80,13 +80,7 @@ def _choose_study(engine: Engine, study: str | None, url: str) -> str:
         present = [row.slug for row in repo.list_studies(db)]
     if not present:
         raise UserError(f"{_shown(url)} holds no studies")
-    if study is None:
-        if len(present) > 1:
-            raise UserError(f"the database holds several studies ({', '.join(present)}); choose one with --study")
-        return present[0]
-    if study not in present:
-        raise UserError(f"study {study!r} is not in {_shown(url)} (it holds: {', '.join(present)})")
-    return study
+    return load.choose_study(present, study, "the database", _shown(url))
 
 
 def _trial_rows(record: export.SessionRecord) -> list[dict]:

@@ -157,12 +157,17 @@ def _choose_study(sessions: pd.DataFrame, study: str | None, folder: Path) -> st
     present = sorted(set(sessions["study"]))
     if not present:
         raise UserError(f"{folder / 'sessions.csv'} has no sessions")
+    return choose_study(present, study, "the export", "this export")
+
+
+def choose_study(present: list[str], study: str | None, holder: str, place: str) -> str:
+    """``study`` if ``present`` has it, or the only study present; else a clear error."""
     if study is None:
         if len(present) > 1:
-            raise UserError(f"the export holds several studies ({', '.join(present)}); choose one with --study")
+            raise UserError(f"{holder} holds several studies ({', '.join(present)}); choose one with --study")
         return present[0]
     if study not in present:
-        raise UserError(f"study {study!r} is not in this export (it holds: {', '.join(present)})")
+        raise UserError(f"study {study!r} is not in {place} (it holds: {', '.join(present)})")
     return study
 
 

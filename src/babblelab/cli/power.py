@@ -54,17 +54,8 @@ def register(subparsers) -> None:
     parser.set_defaults(handler=run)
 
 
-def _progress_bar(total: int, enabled: bool):
-    if not enabled or not sys.stderr.isatty():
-        return None, lambda: None
-    from tqdm import tqdm
-
-    bar = tqdm(total=total, unit="study", desc="simulating studies", file=sys.stderr)
-    return bar.update, bar.close
-
-
 def run(args) -> int:
-    from babblelab.cli.simulate import load_config, parse_params
+    from babblelab.cli.simulate import load_config, parse_params, progress_bar
     from babblelab.simulate.power import (PowerDesign, condition_pair, default_workers, parse_n_values, report,
                                           simulate_power, write_outputs)
 
@@ -77,7 +68,7 @@ def run(args) -> int:
     dot, nondot = condition_pair(study, args.dot, args.nondot)
     design = PowerDesign(study, dot, nondot, args.caregiver, parse_params(args.caregiver_param), args.perception,
                          args.seed, args.studies, args.bootstrap_resamples)
-    update, close = _progress_bar(args.studies * len(n_values), not args.no_progress)
+    update, close = progress_bar(args.studies * len(n_values), not args.no_progress, "study", "simulating studies")
     try:
         result = simulate_power(design, n_values, args.alpha, args.workers or default_workers(), args.dask,
                                 on_progress=update)

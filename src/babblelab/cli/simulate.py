@@ -63,12 +63,13 @@ def load_config(args):
     return study.with_overrides(**overrides) if overrides else study
 
 
-def _progress_bar(total: int, enabled: bool):
+def progress_bar(total: int, enabled: bool, unit: str = "session", desc: str = "simulating"):
+    """(update, close) of a tqdm bar on a terminal; (None, no-op) elsewhere or when disabled."""
     if not enabled or not sys.stderr.isatty():
         return None, lambda: None
     from tqdm import tqdm
 
-    bar = tqdm(total=total, unit="session", desc="simulating", file=sys.stderr)
+    bar = tqdm(total=total, unit=unit, desc=desc, file=sys.stderr)
     return bar.update, bar.close
 
 
@@ -77,7 +78,7 @@ def run(args) -> int:
 
     study = load_config(args)
     conditions = resolve_conditions(study, args.condition)
-    update, close = _progress_bar(args.sessions * len(conditions), not args.no_progress)
+    update, close = progress_bar(args.sessions * len(conditions), not args.no_progress)
     try:
         result = simulate(study, args.caregiver, conditions, args.sessions, args.seed, args.perception,
                           parse_params(args.caregiver_param), progress=update)
