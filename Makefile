@@ -39,8 +39,8 @@ postgres:
 	sh scripts/ci-postgres.sh | tail -n 1 > $(POSTGRES_URL_FILE)
 
 test: install web system-deps postgres
-	BABBLELAB_TEST_POSTGRES_URL=$$(cat $(POSTGRES_URL_FILE)) $(BIN)/pytest -q -p no:cacheprovider
 	cd web && npm test --silent
+	BABBLELAB_TEST_POSTGRES_URL=$$(cat $(POSTGRES_URL_FILE)) $(BIN)/pytest -q -p no:cacheprovider
 
 bench: install
 	$(BIN)/python bench/simulate.py
