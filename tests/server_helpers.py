@@ -13,6 +13,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import httpx
@@ -78,6 +79,20 @@ def study_toml(slug: str = "srv", **end: object) -> str:
         toml = "\n".join(line for line in toml.splitlines() if not line.startswith(f"{key} ="))
         toml = toml.replace("[end]", f"[end]\n{key} = {rendered}")
     return toml
+
+
+@contextmanager
+def app_client(db_url: str, audio_dir: Path, **app_options: object) -> Iterator[object]:
+    """A TestClient on a fresh app over ``db_url`` (``client.db_url`` set); the engine is disposed after."""
+    from fastapi.testclient import TestClient
+
+    from babblelab.server.app import create_app
+
+    app = create_app(db_url, audio_dir=audio_dir, **app_options)
+    with TestClient(app) as test_client:
+        test_client.db_url = db_url
+        yield test_client
+    app.state.engine.dispose()
 
 
 def create_study(url: str, toml: str | None = None) -> str:

@@ -11,11 +11,9 @@ import time
 
 import httpx
 import pytest
-from fastapi.testclient import TestClient
 
-from babblelab.server.app import create_app
 from server_helpers import (  # noqa: F401  (db_url is a fixture)
-    ServerProcess, bearer, create_admin, create_study, db_url, right_object, stored_events, wrong_object,
+    app_client, ServerProcess, bearer, create_admin, create_study, db_url, right_object, stored_events, wrong_object,
 )
 
 ANSWERS = {"sam": {"valence": 4, "arousal": 2, "dominance": 5},
@@ -31,11 +29,8 @@ ROUTES = ["/api/admin/dashboard/studies", "/api/admin/dashboard/studies/srv/sess
 def client(db_url, tmp_path):
     create_study(db_url)
     create_admin(db_url)
-    app = create_app(db_url, audio_dir=tmp_path / "audio")
-    with TestClient(app) as test_client:
-        test_client.db_url = db_url
+    with app_client(db_url, tmp_path / "audio") as test_client:
         yield test_client
-    app.state.engine.dispose()
 
 
 def login(client) -> str:

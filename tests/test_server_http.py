@@ -17,7 +17,7 @@ from babblelab.server.app import create_app
 from babblelab.store.export import export_study
 from babblelab.store import open_store
 from server_helpers import (  # noqa: F401  (db_url is a fixture)
-    bearer, create_study, db_url, right_object, stored_events, study_toml, wrong_object,
+    app_client, bearer, create_study, db_url, right_object, stored_events, study_toml, wrong_object,
 )
 
 QUESTIONNAIRE = {
@@ -39,11 +39,8 @@ def png(width: int = 8, height: int = 8, shade: int = 120) -> bytes:
 @pytest.fixture
 def client(db_url, tmp_path):
     create_study(db_url)
-    app = create_app(db_url, audio_dir=tmp_path / "audio", max_image_bytes=64 * 1024)
-    with TestClient(app) as test_client:
-        test_client.db_url = db_url
+    with app_client(db_url, tmp_path / "audio", max_image_bytes=64 * 1024) as test_client:
         yield test_client
-    app.state.engine.dispose()
 
 
 def join(client, **params) -> tuple[str, str]:

@@ -6,12 +6,10 @@ import io
 import zipfile
 
 import pytest
-from fastapi.testclient import TestClient
 from sqlalchemy import text
 
-from babblelab.server.app import create_app
 from babblelab.store import open_store
-from server_helpers import bearer, create_admin, create_study, db_url, stored_events  # noqa: F401
+from server_helpers import app_client, bearer, create_admin, create_study, db_url, stored_events  # noqa: F401
 
 ADMIN_ROUTES = [
     ("get", "/api/admin/studies"),
@@ -27,11 +25,8 @@ ADMIN_ROUTES = [
 def client(db_url, tmp_path):
     create_study(db_url)
     create_admin(db_url)
-    app = create_app(db_url, audio_dir=tmp_path / "audio")
-    with TestClient(app) as test_client:
-        test_client.db_url = db_url
+    with app_client(db_url, tmp_path / "audio") as test_client:
         yield test_client
-    app.state.engine.dispose()
 
 
 def _join(client) -> tuple[str, str]:

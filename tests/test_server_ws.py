@@ -6,12 +6,10 @@ import csv
 import json
 
 import pytest
-from fastapi.testclient import TestClient
 
-from babblelab.server.app import create_app
 from babblelab.store import open_store
 from babblelab.store.export import export_study
-from server_helpers import create_study, db_url, stored_events, wrong_object  # noqa: F401
+from server_helpers import app_client, create_study, db_url, stored_events, wrong_object  # noqa: F401
 
 QUESTIONNAIRE = {
     "sam": {"valence": 2, "arousal": 3, "dominance": 4},
@@ -23,11 +21,8 @@ QUESTIONNAIRE = {
 @pytest.fixture
 def client(db_url, tmp_path):
     create_study(db_url)
-    app = create_app(db_url, audio_dir=tmp_path / "audio")
-    with TestClient(app) as test_client:
-        test_client.db_url = db_url
+    with app_client(db_url, tmp_path / "audio") as test_client:
         yield test_client
-    app.state.engine.dispose()
 
 
 def _join(client) -> tuple[str, str]:
