@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from babblelab.errors import UserError
@@ -47,6 +48,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("babblelab: interrupted", file=sys.stderr)
         return 130
+    except Exception as error:  # a bug, not bad input: one line, the traceback only on request
+        if os.environ.get("BABBLELAB_DEBUG"):
+            raise
+        print(f"babblelab: internal error: {type(error).__name__}: {error} "
+              "(set BABBLELAB_DEBUG=1 to see the traceback, and please report it)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":
