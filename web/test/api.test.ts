@@ -109,6 +109,21 @@ describe('idempotent give', () => {
     expect(calls).toHaveLength(1);
   });
 
+  it('sends the reaction time, rounded, and keeps the first one on a resend', async () => {
+    const { api, calls } = client(['network-error', { status: 200, body: outcome(3) }], { retries: 0 });
+    await expect(api.give(3, 'cookie', undefined, 1234.6)).rejects.toBeInstanceOf(NetworkError);
+    await api.give(3, 'cookie', undefined, 9000);
+    expect(calls[0].body).toEqual({ iteration: 3, object: 'cookie', reaction_time_ms: 1235 });
+    expect(calls[1].body).toEqual(calls[0].body);
+  });
+
+  it('leaves out a reaction time that is not a finite, non-negative number', async () => {
+    const { api, calls } = client([{ status: 200, body: outcome(1) }, { status: 200, body: outcome(2) }]);
+    await api.give(1, 'drink', undefined, Number.NaN);
+    await api.give(2, 'drink', undefined, -5);
+    expect(calls.map((c) => c.body)).toEqual([{ iteration: 1, object: 'drink' }, { iteration: 2, object: 'drink' }]);
+  });
+
   it('sends a fresh body for the next iteration', async () => {
     const { api, calls } = client([{ status: 200, body: outcome(1) }, { status: 200, body: outcome(2) }]);
     await api.give(1, 'cookie', 'IMG1');
