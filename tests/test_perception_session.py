@@ -81,3 +81,14 @@ def test_camera_images_are_what_the_sift_robot_learns_from_and_replay_rebuilds_i
     assert all(v["kind"] == "image" for v in views)
     replayed = Session.replay(study, [e.to_dict() for e in live.events], images=live.images)
     assert replayed.robot_digest() == live.robot_digest()
+
+
+def test_a_sift_session_in_a_batch_equals_the_same_session_alone():
+    from babblelab.simulate.batch import run_batch
+    from babblelab.simulate.stepwise import drive_session
+
+    study = default_study()
+    batch = run_batch(study, "dot", load_caregiver("exclusion"), 3, np.arange(4), perception="sift")
+    alone = drive_session(study, "dot", load_caregiver("exclusion"), 3, 2, perception="sift")
+    assert batch.events(2) == alone.events
+    assert alone.events[3].data["view"]["kind"] == "rendered"

@@ -66,11 +66,16 @@ class Outcome:
     ended: bool
 
 
-def rendered_view_seed(seed: int, session_index: int, iteration: int) -> int:
-    """Seed of the simulated camera view of the object given at ``iteration``."""
+def view_seeds(seed: int, sessions, iteration) -> np.ndarray:
+    """Seeds of the simulated camera views of the objects given at ``iteration`` (arrays broadcast);
+    the batch simulator and a lone session draw the same ones."""
     from babblelab.mind import rng
 
-    return int(rng.hash64(seed, session_index, iteration, "view")[0] >> np.uint64(33))
+    return (rng.hash64(seed, sessions, iteration, "view") >> np.uint64(33)).astype(np.int64)
+
+
+def rendered_view_seed(seed: int, session_index: int, iteration: int) -> int:
+    return int(view_seeds(seed, session_index, iteration)[0])
 
 
 class Session:

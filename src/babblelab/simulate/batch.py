@@ -11,19 +11,14 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from babblelab.mind import rng
 from babblelab.session import events as ev
 from babblelab.session.engine import END_REASONS, Robot
 from babblelab.session.events import Event
 from babblelab.session.metrics import summarize
+from babblelab.session.session import view_seeds
 
 _TRIAL_FIELDS = ("iteration", "need", "ticks", "word", "p_word", "word_known", "object", "reward",
                  "expression", "satisfied_need", "predicted_need", "mar", "end_reason", "view_seed")
-
-
-def view_seeds(seed: int, sessions: np.ndarray, iteration: np.ndarray) -> np.ndarray:
-    """Seeds of the rendered camera views (the same function the live session uses)."""
-    return (rng.hash64(seed, sessions, iteration, "view") >> np.uint64(33)).astype(np.int64)
 
 
 @dataclass
