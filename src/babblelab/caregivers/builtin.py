@@ -137,14 +137,12 @@ class ATPCaregiver(BatchCaregiver):
     def values(self, rows, word) -> np.ndarray:
         at = self._select(rows)
         pairs = self._word_rows(rows, word)
-        # κ and both stored scales fold into the expectation row before the short sum over outcomes.
+        # κ and both stored scales fold into the expectation row before the sum over outcomes.
         weight = self.kappa * self.scale_p[at] ** 2
         expected = self.expectancy.reshape(-1, len(POSITIVE))[pairs] * weight[:, None]
         outcome_object = self.outcome_object[at]
         value = self.retrospective.reshape(-1, self.n_objects)[pairs] * self.scale_r[at, None]
-        for e in range(expected.shape[1]):  # a sum over the short axis, column by column
-            value += expected[:, e, None] * outcome_object[:, e]
-        return value
+        return value + np.einsum("re,reo->ro", expected, outcome_object)
 
     def choose(self, rows, iteration, word, need):
         return _softmax_choice(self.values(rows, word), self.beta, self._uniform(rows, iteration))
