@@ -41,15 +41,9 @@ import httpx
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests" / "e2e"))
-from e2e_support import Participant, right_key  # noqa: E402  (the e2e tests' keyboard participant)
+from e2e_support import CHROMIUM, CHROMIUM_ARGS, Participant, right_key  # noqa: E402  (the e2e tests' keyboard participant)
 
 BABBLELAB = str(Path(sys.executable).with_name("babblelab"))
-CHROMIUM = os.environ.get("BABBLELAB_CHROMIUM", "/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-    "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-]
 STUDY = """
 slug = "bench-web"
 title = "Web benchmark"

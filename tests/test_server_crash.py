@@ -17,7 +17,9 @@ from babblelab.session import Session
 from babblelab.store import open_store, repo
 from babblelab.store.db import session_factory
 from babblelab.study import parse_study
-from server_helpers import ServerProcess, bearer, create_admin, create_study, db_url, study_toml  # noqa: F401
+from server_helpers import (  # noqa: F401  (db_url is a fixture)
+    ServerProcess, bearer, create_admin, create_study, db_url, stored_events, study_toml,
+)
 
 SESSIONS = 4
 OBJECTS = ("cookie", "drink", "teddy")
@@ -67,15 +69,6 @@ def _reference(url: str, session_id: str, objects: list[str]) -> Session:
     return session
 
 
-def _stored(url: str, session_id: str) -> list:
-    engine = open_store(url)
-    try:
-        with session_factory(engine)() as db, db.begin():
-            return [(e.seq, e.type, e.data) for e in repo.events_of(db, session_id)]
-    finally:
-        engine.dispose()
-
-
 def test_sigkill_loses_nothing_acknowledged_and_resumes_identically(db_url, tmp_path):
     create_study(db_url, TOML)
     username, password = create_admin(db_url)
@@ -115,7 +108,7 @@ def _check_session(client: httpx.Client, admin: dict, url: str, body: dict, driv
     acked = max(driver.acked)
     assert done in (acked, acked + 1), f"{session_id}: acknowledged {acked} trials, the log holds {done}"
 
-    events = _stored(url, session_id)
+    events = stored_events(url, session_id)
     assert [seq for seq, _, _ in events] == list(range(len(events))), "seqs must be dense and unique"
     assert [kind for _, kind, _ in events].count("outcome") == done
 
@@ -123,7 +116,7 @@ def _check_session(client: httpx.Client, admin: dict, url: str, body: dict, driv
         resent = client.post("/api/session/give", headers=headers,
                              json={"iteration": iteration, "object": driver.sent[iteration]})
         assert resent.json() == outcome
-    assert _stored(url, session_id) == events  # …and the resends applied nothing
+    assert stored_events(url, session_id) == events  # …and the resends applied nothing
 
     objects = [driver.sent[i] for i in range(1, done + 1)]
     reference = _reference(url, session_id, objects)

@@ -19,20 +19,12 @@ from pathlib import Path
 import httpx
 import pytest
 
-from e2e_support import AXE_JS, BABBLELAB, Server, Study
+from e2e_support import AXE_JS, BABBLELAB, CHROMIUM, CHROMIUM_ARGS, Server, Study
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 WEB_DIR = REPO_ROOT / "web"
 APP_INDEX = REPO_ROOT / "src" / "babblelab" / "server" / "static" / "app" / "index.html"
 SCREENSHOTS = REPO_ROOT / "artifacts" / "screenshots"
-CHROMIUM = os.environ.get("BABBLELAB_CHROMIUM", "/usr/bin/chromium")
-
-# Flags that make Debian's chromium render WebGL headless on a machine without a GPU.
-CHROMIUM_ARGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-    "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-]
 
 # One condition per study, so each test knows its condition without peeking at the
 # allocation; six trials keep a keyboard session to ~30 s in software WebGL.

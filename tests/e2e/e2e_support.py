@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import os
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -25,6 +26,14 @@ from babblelab.study import parse_study
 BABBLELAB = str(Path(sys.executable).with_name("babblelab"))  # the installed entry point
 AXE_JS = Path(__file__).resolve().parents[2] / "web" / "node_modules" / "axe-core" / "axe.min.js"
 WCAG_TAGS = ["wcag2a", "wcag2aa", "wcag21a", "wcag21aa", "wcag22aa"]
+CHROMIUM = os.environ.get("BABBLELAB_CHROMIUM", "/usr/bin/chromium")  # Debian's, never a downloaded one
+# Flags that make Debian's chromium render WebGL headless on a machine without a GPU, and
+# keep it from calling out to the network (refused here, many times a second).
+CHROMIUM_ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+]
 MIN_TARGET_PX = 44
 MAX_TABS = 25  # a screen with more stops than this would be a bug of its own
 

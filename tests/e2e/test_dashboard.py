@@ -26,12 +26,11 @@ from babblelab.mind.feedback import EXPRESSIONS  # noqa: E402
 from babblelab.server.app import STATIC_APP_DIR  # noqa: E402
 from babblelab.study import parse_study  # noqa: E402
 
+from e2e_support import CHROMIUM, CHROMIUM_ARGS  # noqa: E402  (shared with the participant e2e tests)
+
 pytestmark = pytest.mark.browser
 
-CHROMIUM = Path("/usr/bin/chromium")
 AXE = REPO_ROOT / "web" / "node_modules" / "axe-core" / "axe.min.js"
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 PASSWORD = "a long admin passphrase"
 STUDY = """
 slug = "dash"
@@ -60,7 +59,7 @@ def cli(*args: str, stdin: str | None = None) -> str:
 
 @pytest.fixture
 def dash_server(tmp_path):
-    if not CHROMIUM.exists():
+    if not Path(CHROMIUM).exists():
         pytest.skip("Debian chromium is not installed (apt-get install -y chromium)")
     if not (STATIC_APP_DIR / "dashboard.html").is_file():  # build it the README's way, never skip silently
         subprocess.run(["npm", "run", "build"], cwd=REPO_ROOT / "web", check=True, capture_output=True, timeout=300)
@@ -79,7 +78,7 @@ def dash_page(dash_server):
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         try:
             context = browser.new_context()
             yield context.new_page()
