@@ -34,6 +34,7 @@ from sqlalchemy.orm import Session as DBSession
 
 from babblelab.session import Event, GiveError, QuestionnaireError, Session, SessionOver, StaleIteration
 from babblelab.store import repo
+from babblelab.store.repo import LogMoved
 from babblelab.store.db import read_only_factory, session_factory
 from babblelab.store.writer import writer_for
 from babblelab.store.models import SessionRow, StudyRow, utcnow
@@ -118,10 +119,6 @@ class Context:
         self.updates.update(values)
         for key, value in values.items():
             setattr(self.row, key, value)
-
-
-class LogMoved(Exception):
-    """The stored log grew after we read it: redo the operation from the log."""
 
 
 class LiveService:
@@ -257,12 +254,12 @@ class LiveService:
         # cache instead of replaying the whole log (seconds with SIFT) while the first runs.
         with self._stripes[int(token_hash[:8], 16) % len(self._stripes)]:
             if fast:
-                done, result = self._fast_attempt(token, token_hash, op)
+                done, result = self._fast_attempt(token_hash, op)
                 if done:
                     return result
             return self._retry(lambda: self._attempt(token, token_hash, op))
 
-    def _fast_attempt(self, token: str, token_hash: str, op: Callable[[Context], T]) -> tuple[bool, T | None]:
+    def _fast_attempt(self, token_hash: str, op: Callable[[Context], T]) -> tuple[bool, T | None]:
         """A write on a cached session, skipping the read step: the write step's check that the
         log still ends where the cached engine does (and that the token is still valid) is what
         makes this safe. Anything unusual falls back to the full read-act-write cycle."""
@@ -286,7 +283,7 @@ class LiveService:
             self.cache.put(row.id, engine)
             return False, None  # nothing to write means nothing checked the token: take the full cycle
         try:
-            self.writer.run(lambda db: self._persist(db, token, row.id, last_seq, new, engine, ctx.updates))
+            self._append(token_hash, row.id, last_seq, new, engine, ctx.updates)
         except (ApiError, IntegrityError, LogMoved, OperationalError):
             return False, None  # the engine (and row snapshot) are ahead of the log: both dropped
         self._finish(token_hash, row, study, engine)
@@ -324,27 +321,21 @@ class LiveService:
             raise
         new = engine.events[last_seq + 1:]
         if new or ctx.updates:
-            self.writer.run(lambda db: self._persist(db, token, row.id, last_seq, new, engine, ctx.updates))
+            self._append(token_hash, row.id, last_seq, new, engine, ctx.updates)
         self._finish(token_hash, row, study, engine)
         return result
 
-    def _persist(self, db: DBSession, token: str, session_id: str, last_seq: int, new: list[Event],
-                 engine: Session, updates: dict[str, Any]) -> None:
-        """The write step: append ``new`` only if the log still ends at ``last_seq``."""
-        found = repo.session_with_last_seq(db, token, for_update=True)  # PostgreSQL: lock the session row
-        if found is None:
-            raise ApiError(401, "unknown session token")  # the token was replaced meanwhile
-        row, stored = found
-        if stored != last_seq:
-            raise LogMoved()
+    def _append(self, token_hash: str, row_id: str, last_seq: int, new: list[Event], engine: Session,
+                updates: dict[str, Any]) -> None:
+        """The write step: ``new`` is stored only if the log still ends at ``last_seq`` (else LogMoved)."""
         images = getattr(engine, "images", {})
-        for event in new:
-            view = event.data.get("view") if event.type == "object_given" else None
-            if isinstance(view, dict) and view.get("sha256") in images:
-                repo.store_image(db, view["sha256"], images[view["sha256"]])
-        repo.append_events(db, session_id, new)
-        for key, value in updates.items():
-            setattr(row, key, value)
+        views = {(e.data.get("view") or {}).get("sha256") for e in new if e.type == "object_given"}
+        append = repo.Append(row_id, token_hash, last_seq, new,
+                             images={sha: images[sha] for sha in views if sha in images}, updates=updates)
+        try:
+            self.writer.run(append)
+        except repo.TokenGone:
+            raise ApiError(401, "unknown session token") from None  # the token was replaced meanwhile
 
     def _retry(self, attempt: Callable[[], T]) -> T:
         for number in range(ATTEMPTS):

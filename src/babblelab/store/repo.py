@@ -10,13 +10,13 @@ from __future__ import annotations
 import hashlib
 import secrets
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import datetime, timedelta, timezone
 from typing import Any
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
-from sqlalchemy import func, insert, select
+from sqlalchemy import func, insert, select, update
 from sqlalchemy.dialects.postgresql import insert as pg_insert
 from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from sqlalchemy.orm import Session as DBSession
@@ -234,12 +234,79 @@ def session_with_last_seq(db: DBSession, token: str, for_update: bool = False) -
     return found[0], (-1 if found[1] is None else int(found[1]))
 
 
-def store_image(db: DBSession, sha256: str, data: bytes, media_type: str = "image/png") -> None:
-    """Content-addressed insert; two sessions sending the same picture race harmlessly."""
-    values = {"sha256": sha256, "data": data, "media_type": media_type, "created_at": utcnow()}
-    dialect = db.get_bind().dialect.name
-    insert = pg_insert if dialect == "postgresql" else sqlite_insert
-    db.execute(insert(ImageRow).values(**values).on_conflict_do_nothing(index_elements=["sha256"]))
+def store_images(db: DBSession, images: dict[str, bytes], media_type: str = "image/png") -> None:
+    """Content-addressed insert (one executemany); two sessions sending the same picture race harmlessly."""
+    if not images:
+        return
+    at = utcnow()
+    rows = [{"sha256": sha256, "data": data, "media_type": media_type, "created_at": at} for sha256, data in images.items()]
+    dialect_insert = pg_insert if db.get_bind().dialect.name == "postgresql" else sqlite_insert
+    db.execute(dialect_insert(ImageRow.__table__).on_conflict_do_nothing(index_elements=["sha256"]), rows)
+
+
+class LogMoved(Exception):
+    """The stored log grew after it was read: redo the operation from the log."""
+
+
+class TokenGone(Exception):
+    """The token no longer names the session (a personal link reopened it with a new token)."""
+
+
+@dataclass(frozen=True)
+class Append:
+    """Events for one session's log, to be stored only if ``token_hash`` still names the
+    session and its log still ends at ``last_seq``: the check that makes a cached engine safe."""
+
+    session_id: str
+    token_hash: str
+    last_seq: int
+    events: Sequence[Any]  # engine events, seq last_seq + 1, last_seq + 2, …
+    images: dict[str, bytes] = field(default_factory=dict)  # pictures the events refer to, by sha256
+    updates: dict[str, Any] = field(default_factory=dict)  # session-row columns to set with them
+
+    def __post_init__(self) -> None:
+        if [e.seq for e in self.events] != list(range(self.last_seq + 1, self.last_seq + 1 + len(self.events))):
+            raise ValueError(f"events to append after seq {self.last_seq} must continue it without gaps")
+
+
+def append_checked(db: DBSession, appends: Sequence[Append]) -> list[Exception | None]:
+    """Check and store many appends in a fixed number of statements, whatever their number.
+
+    Returns, per append, None when it is stored, or the reason it is not (``TokenGone``,
+    ``LogMoved``). The session rows are locked in id order (PostgreSQL), so two processes
+    appending to the same sessions queue instead of deadlocking; UNIQUE(session_id, seq)
+    stays the last line of defence and raises IntegrityError for the whole call.
+    """
+    if not appends:
+        return []
+    last = select(func.max(EventRow.seq)).where(EventRow.session_id == SessionRow.id).scalar_subquery()
+    query = (select(SessionRow.id, SessionRow.token_hash, last)
+             .where(SessionRow.token_hash.in_(sorted({a.token_hash for a in appends})))
+             .order_by(SessionRow.id).with_for_update(of=SessionRow))
+    stored = {token_hash: (session_id, -1 if end is None else int(end)) for session_id, token_hash, end in db.execute(query)}
+    ends: dict[str, int] = {}  # a session's log end, counting the appends accepted so far
+    outcomes: list[Exception | None] = []
+    accepted: list[Append] = []
+    for append in appends:
+        session_id, end = stored.get(append.token_hash, (None, -1))
+        if session_id != append.session_id:
+            outcomes.append(TokenGone())
+        elif ends.get(session_id, end) != append.last_seq:
+            outcomes.append(LogMoved())
+        else:
+            ends[session_id] = append.last_seq + len(append.events)
+            accepted.append(append)
+            outcomes.append(None)
+    store_images(db, {sha: data for a in accepted for sha, data in a.images.items()})
+    at = utcnow()
+    rows = [{"session_id": a.session_id, "seq": e.seq, "type": e.type, "data": dict(e.data), "at": at}
+            for a in accepted for e in a.events]
+    if rows:
+        db.execute(EventRow.__table__.insert(), rows)
+    for append in accepted:
+        if append.updates:
+            db.execute(update(SessionRow.__table__).where(SessionRow.id == append.session_id).values(**append.updates))
+    return outcomes
 
 
 def images_for(db: DBSession, events: Sequence[EventRow]) -> dict[str, bytes]:

@@ -1,19 +1,25 @@
 """Group commit: many small write transactions share one commit.
 
-A single writer thread takes every write unit that is waiting, runs each in its own
-SAVEPOINT inside one transaction, commits once, and only then wakes the callers. So every
-caller still replies only after its events are durable, a failing unit (a 4xx, a unique
-violation, a moved log) rolls back alone, and throughput grows with load instead of
-queueing behind commits.
+A single writer thread takes every write unit that is waiting, runs them in one
+transaction, commits once, and only then wakes the callers. So every caller still replies
+only after its events are durable, and throughput grows with load instead of queueing
+behind commits.
+
+Two kinds of unit:
+- an ``Append`` (a session's new events, see ``repo.append_checked``): all the appends of a
+  batch are checked and inserted together, in a fixed number of statements;
+- any other callable ``unit(db)`` (a join, an admin change), each in its own SAVEPOINT so
+  that a failing one (a 4xx, a unique violation) rolls back alone.
+If the batch's appends hit a database error (a unique violation from another process,
+say), the whole transaction is redone *carefully*: every unit in its own savepoint, so
+only the guilty one fails.
 
 Why: SQLite admits one writer at a time and, with ``synchronous=FULL``, every commit
 fsyncs the WAL; waiting writers would poll SQLite's busy handler (sleeps of up to 100 ms).
-On PostgreSQL, measured with bench/serve.py at N = 200 on this 2-core machine, batching
-beat one transaction per request thread (p99 about 200 ms against 600-750 ms) because it
-cuts commits, round trips and GIL hand-offs between 40 request threads. The units are
-small (the engine works outside the transaction, see babblelab.server.live). Across
-processes on PostgreSQL, two batches that lock the same two sessions in opposite order
-can deadlock; PostgreSQL then fails one unit, which is retried from the log.
+On PostgreSQL every statement is a round trip to a server sharing this machine's two
+cores. Measured with bench/serve.py at N = 200: one transaction per request thread gave
+a p99 of 600-750 ms; one savepoint per unit in a shared transaction (four round trips per
+give) about 100-160 ms; the bulk appends below cut that to the figures in docs/api.md.
 """
 
 from __future__ import annotations
@@ -23,14 +29,18 @@ import queue
 import threading
 from collections.abc import Callable
 from concurrent.futures import Future
-from typing import Any, TypeVar
+from typing import Any, TypeVar, Union
 
 from sqlalchemy import Engine
 from sqlalchemy.orm import Session as DBSession
 
+from babblelab.store import repo
 from babblelab.store.db import session_factory
+from babblelab.store.repo import Append
 
 T = TypeVar("T")
+Unit = Union[Callable[[DBSession], Any], Append]
+Outcome = tuple[bool, Any]  # (True, result) or (False, the exception to raise in the caller)
 log = logging.getLogger("babblelab.store")
 MAX_BATCH = 128
 
@@ -40,16 +50,19 @@ class GroupWriter:
 
     def __init__(self, engine: Engine, max_batch: int = MAX_BATCH):
         self._factory = session_factory(engine)
-        self._queue: queue.SimpleQueue[tuple[Callable[[DBSession], Any], Future[Any]] | None] = queue.SimpleQueue()
+        self._queue: queue.SimpleQueue[tuple[Unit, Future[Any]] | None] = queue.SimpleQueue()
         self._max_batch = max_batch
         self._thread = threading.Thread(target=self._loop, name="babblelab-group-commit", daemon=True)
         self._thread.start()
 
-    def run(self, unit: Callable[[DBSession], T]) -> T:
-        """Run ``unit(db)`` in a savepoint of the next batch; returns once that batch is committed."""
+    def run(self, unit: Unit) -> Any:
+        """Run ``unit`` in the next batch; returns once that batch is committed.
+
+        An ``Append`` returns None, or raises ``repo.TokenGone`` / ``repo.LogMoved``.
+        """
         if threading.current_thread() is self._thread:
             raise RuntimeError("a unit of work may not submit another one")
-        future: Future[T] = Future()
+        future: Future[Any] = Future()
         self._queue.put((unit, future))
         return future.result()
 
@@ -74,26 +87,51 @@ class GroupWriter:
                 batch.append(item)
             self._commit(batch)
 
-    def _commit(self, batch: list[tuple[Callable[[DBSession], Any], Future[Any]]]) -> None:
-        results: list[tuple[Future[Any], Any]] = []
-        failures: list[tuple[Future[Any], BaseException]] = []
+    def _commit(self, batch: list[tuple[Unit, Future[Any]]]) -> None:
+        units = [unit for unit, _ in batch]
         try:
-            with self._factory() as db, db.begin():
-                for unit, future in batch:
-                    try:
-                        with db.begin_nested():  # SAVEPOINT: a failing unit leaves the others intact
-                            results.append((future, unit(db)))
-                    except Exception as error:
-                        failures.append((future, error))
-        except Exception as error:  # the commit itself failed: nothing in this batch is durable
-            log.warning("group commit of %d units failed: %s", len(batch), error)
-            for future, _ in results:
-                future.set_exception(error)
-            results = []
-        for future, result in results:
-            future.set_result(result)
-        for future, failure in failures:
-            future.set_exception(failure)
+            outcomes = self._transaction(units, careful=False)
+        except Exception as error:
+            log.info("group commit of %d units failed (%s); redoing each in its own savepoint", len(units), error)
+            try:
+                outcomes = self._transaction(units, careful=True)
+            except Exception as error:  # the commit itself failed: nothing in this batch is durable
+                log.warning("group commit of %d units failed: %s", len(units), error)
+                outcomes = [(False, error)] * len(units)
+        for (_, future), (ok, value) in zip(batch, outcomes):
+            if ok:
+                future.set_result(value)
+            else:
+                future.set_exception(value)
+
+    def _transaction(self, units: list[Unit], careful: bool) -> list[Outcome]:
+        outcomes: list[Outcome] = [(False, RuntimeError("not run"))] * len(units)
+        appends = [i for i, unit in enumerate(units) if isinstance(unit, Append)]
+        with self._factory() as db, db.begin():
+            for i, unit in enumerate(units):
+                if not isinstance(unit, Append):
+                    outcomes[i] = _in_savepoint(db, unit)
+            if careful:
+                for i in appends:
+                    outcomes[i] = _in_savepoint(db, lambda db, append=units[i]: _raise(repo.append_checked(db, [append])[0]))
+            else:
+                refusals = repo.append_checked(db, [units[i] for i in appends])  # type: ignore[misc]
+                for i, refusal in zip(appends, refusals):
+                    outcomes[i] = (True, None) if refusal is None else (False, refusal)
+        return outcomes
+
+
+def _in_savepoint(db: DBSession, unit: Callable[[DBSession], Any]) -> Outcome:
+    try:
+        with db.begin_nested():  # SAVEPOINT: a failing unit leaves the others intact
+            return True, unit(db)
+    except Exception as error:
+        return False, error
+
+
+def _raise(refusal: Exception | None) -> None:
+    if refusal is not None:
+        raise refusal
 
 
 def writer_for(engine: Engine) -> GroupWriter:
