@@ -78,9 +78,25 @@ class Participants:
                            np.array([self.expressions.index(expression)]))
 
 
-def _png(obj: str, seed: int) -> str:
-    """A 256×256 PNG of the object as the robot's camera would see it (base64)."""
-    import base64
+class Pictures:
+    """256×256 PNGs of the objects as the robot's camera would see them.
+
+    Rendering one takes the driver milliseconds of CPU inside its event loop, which would
+    delay other participants' replies and count as server latency. So a pool is rendered
+    before the timed phase, and each give sends a pool picture made unique by a text chunk:
+    the server still decodes, perceives and stores one distinct picture per give.
+    """
+
+    def __init__(self, objects: list[str], per_object: int = 8):
+        self.pool = {obj: [_render_png(obj, seed) for seed in range(per_object)] for obj in objects}
+
+    def for_give(self, obj: str, tag: str) -> str:
+        import base64
+
+        return base64.b64encode(_with_text_chunk(random.choice(self.pool[obj]), tag)).decode()
+
+
+def _render_png(obj: str, seed: int) -> bytes:
     import io
 
     from PIL import Image
@@ -90,7 +106,17 @@ def _png(obj: str, seed: int) -> str:
     picture = Image.fromarray(rendered_view(obj, seed)).resize((256, 256))
     buffer = io.BytesIO()
     picture.save(buffer, format="PNG")
-    return base64.b64encode(buffer.getvalue()).decode()
+    return buffer.getvalue()
+
+
+def _with_text_chunk(png: bytes, text: str) -> bytes:
+    """The same picture with a tEXt chunk after IHDR (signature 8 bytes + IHDR chunk 25)."""
+    import struct
+    import zlib
+
+    body = b"tEXt" + b"bench\0" + text.encode()
+    chunk = struct.pack(">I", len(body) - 4) + body + struct.pack(">I", zlib.crc32(body))
+    return png[:33] + chunk + png[33:]
 
 
 async def _arrive(args, http):
@@ -105,7 +131,7 @@ async def _arrive(args, http):
     return joined["session_id"], ws, prompt
 
 
-async def _participant(row, args, crowd, arrival, latencies, acks, errors, stop_at):
+async def _participant(row, args, crowd, pictures, arrival, latencies, acks, errors, stop_at):
     session_id, ws, prompt = arrival
     try:
         await asyncio.sleep(random.uniform(0, args.think))  # participants do not give in lockstep
@@ -114,7 +140,7 @@ async def _participant(row, args, crowd, arrival, latencies, acks, errors, stop_
             obj = crowd.choose(row, iteration, word)
             message = {"type": "give", "iteration": iteration, "object": obj}
             if args.images:
-                message["image"] = _png(obj, row * 1000 + iteration)
+                message["image"] = pictures.for_give(obj, f"{row}-{iteration}")
             started = time.perf_counter()
             await ws.send(json.dumps(message))
             reply = json.loads(await ws.recv())
@@ -138,6 +164,7 @@ async def _drive(args) -> dict:
 
     study = parse_study(STUDY.format(iterations=args.iterations, perception=args.perception))
     crowd = Participants(args.n, study, seed=7)
+    pictures = Pictures([o.id for o in study.objects]) if args.images else None
     latencies: list[float] = []
     acks: list[list] = []
     errors: list[dict] = []
@@ -150,7 +177,7 @@ async def _drive(args) -> dict:
     started = time.monotonic()
     stop_at = started + args.duration
     results = await asyncio.gather(*(
-        _participant(row, args, crowd, arrivals[row], latencies, acks, errors, stop_at) for row in range(args.n)),
+        _participant(row, args, crowd, pictures, arrivals[row], latencies, acks, errors, stop_at) for row in range(args.n)),
         return_exceptions=True)
     wall = time.monotonic() - started
     failures = [repr(r) for r in results if isinstance(r, BaseException)]

@@ -99,3 +99,20 @@ def test_observe_refuses_mismatched_inputs():
     robot = SiftPerceiver(STUDY, np.array([0]), seed=1)
     with pytest.raises(ValueError, match="one object, one view and one RIS row"):
         robot.observe(np.array([0, 0]), np.array([0, 1]), [None], np.stack([ris_for(0), ris_for(1)]))
+
+
+def test_sessions_starting_at_once_share_one_visual_development():
+    """A live study's first joins arrive together; they must wait for one pre-training, not each run one."""
+    import threading
+
+    from babblelab.mind.perception.sift import visual_development
+
+    seed = 987_654_321  # not used by any other test, so nothing is cached yet
+    results = []
+    threads = [threading.Thread(target=lambda: results.append(visual_development(seed))) for _ in range(4)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(60)
+    assert len(results) == 4
+    assert all(result is results[0] for result in results)

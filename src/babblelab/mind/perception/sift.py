@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 
@@ -97,9 +98,19 @@ class VisualDevelopment:
     baseline: np.ndarray
 
 
-@functools.lru_cache(maxsize=4)
 def visual_development(seed: int, params: PerceptionParams = PerceptionParams()) -> VisualDevelopment:
     """Codebook pre-training; identical for every session of ``seed`` and ``params``, computed once."""
+    # One computation even when many sessions start at once (a live study's first minute):
+    # without the lock each concurrent caller would pre-train its own copy, 20 joins taking ~20 s.
+    with _development_lock:
+        return _visual_development(seed, params)
+
+
+_development_lock = threading.Lock()
+
+
+@functools.lru_cache(maxsize=4)
+def _visual_development(seed: int, params: PerceptionParams) -> VisualDevelopment:
     views = _development_views(seed, params.som.pretrain_views)
     per_view = [sift_descriptors(view, params.sift) for view in views]
     codebook = train_som(np.vstack(per_view), params.som, np.random.default_rng(derive_seed(seed, _DEVELOPMENT)))
