@@ -36,11 +36,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_eval(args: argparse.Namespace) -> int:
-    import cv2
+    from babblelab.mind.perception.features import use_one_opencv_thread
 
-    # Timings are reported per image on one core; OpenCV's own thread pool would otherwise
-    # compete with the other processes of a busy machine and make them meaningless.
-    cv2.setNumThreads(1)
+    use_one_opencv_thread()  # timings are reported per image on one core
     result = evaluate_from_args(args.images, args.train_per_class, args.seed, args.test_per_class)
     print(json.dumps(result, indent=2) if args.json else format_result(result))
     return 0

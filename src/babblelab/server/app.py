@@ -22,6 +22,7 @@ from sqlalchemy import Engine
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Receive, Scope, Send
 
+from babblelab.mind.perception.features import use_one_opencv_thread
 from babblelab.server import admin, audio, dashboard
 from babblelab.server.live import DEFAULT_MAX_IMAGE_BYTES, ApiError, LiveService
 from babblelab.server.schemas import (
@@ -59,6 +60,7 @@ def create_app(db_url: str | None = None, *, engine: Engine | None = None,
                static_dir: str | Path | None = None) -> FastAPI:
     """Build the app on a migrated database (``db_url``, ``BABBLELAB_DATABASE_URL`` or the default file)."""
     engine = engine or open_store(db_url)
+    use_one_opencv_thread()  # request threads perceive side by side (SIFT studies)
     service = LiveService(engine, max_image_bytes=max_image_bytes)
     app = FastAPI(
         title="BabbleLab",

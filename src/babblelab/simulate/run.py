@@ -31,14 +31,6 @@ class SimulationRun:
         return int(sum(b.iterations.sum() for chunks in self.batches.values() for b in chunks))
 
 
-def _one_thread_for_opencv() -> None:
-    """SIFT loops over sessions in one process; OpenCV's own thread pool only fights it
-    (≈65 ms per image instead of ≈7 ms on a loaded 2-core machine). Results do not change."""
-    import cv2
-
-    cv2.setNumThreads(1)
-
-
 def resolve_conditions(study, condition: str) -> list[str]:
     """``both``/``all``: every condition; ``dot``/``nondot``: those with that feedback; else a name."""
     names = [c.name for c in study.conditions]
@@ -62,7 +54,9 @@ def simulate(study, caregiver: str, conditions: list[str], sessions: int, seed: 
     load_caregiver(caregiver, caregiver_params)  # fail fast on a bad name or plugin
     run = SimulationRun(study, caregiver, seed, perception or study.perception.kind)
     if run.perception == "sift":
-        _one_thread_for_opencv()
+        from babblelab.mind.perception.features import use_one_opencv_thread
+
+        use_one_opencv_thread()
     started = time.perf_counter()
     for k, name in enumerate(conditions):
         run.batches[name] = []

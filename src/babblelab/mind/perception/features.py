@@ -33,6 +33,13 @@ class SiftParams:
 _per_thread = threading.local()
 
 
+def use_one_opencv_thread() -> None:
+    """For processes that run many perceptions side by side (sessions of a batch, a server's
+    request threads, timing runs): OpenCV's own thread pool only fights them, ≈65 ms per
+    image instead of ≈7 ms on a loaded 2-core machine. Results do not change."""
+    cv2.setNumThreads(1)
+
+
 def _detector(params: SiftParams) -> cv2.SIFT:
     """One detector per parameter set and thread: creating one is cheap but not free, and a
     server may perceive from several threads, which should not share an OpenCV object."""
