@@ -7,6 +7,7 @@ import logging
 import re
 
 from babblelab.errors import UserError
+from babblelab.server.limits import DEFAULT_JOINS_PER_MINUTE
 
 _TOKEN_IN_QUERY = re.compile(r"(token=)[^&\s\"]+")
 
@@ -32,6 +33,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--port", type=int, default=8000, help="port (default 8000)")
     parser.add_argument("--audio-dir", metavar="DIR", help="cache of spoken words (default ./var/audio)")
     parser.add_argument("--max-image-bytes", type=int, default=2 * 1024 * 1024, help="largest accepted PNG (bytes)")
+    parser.add_argument("--joins-per-minute", type=float, default=DEFAULT_JOINS_PER_MINUTE, metavar="N",
+                        help=f"joins allowed per client address and minute, in bursts of up to N; 0: no limit "
+                             f"(default {DEFAULT_JOINS_PER_MINUTE}; this machine's own clients are never limited)")
     parser.add_argument("--log-level", default="info", choices=["critical", "error", "warning", "info", "debug"])
     parser.add_argument("--no-access-log", action="store_true", help="do not log each request")
     parser.set_defaults(handler=run)
@@ -46,7 +50,10 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--port must be 1–65535, got {args.port}")
     if args.max_image_bytes <= 0:
         raise UserError("--max-image-bytes must be positive")
-    app = create_app(args.db, max_image_bytes=args.max_image_bytes, audio_dir=args.audio_dir)
+    if args.joins_per_minute < 0:
+        raise UserError("--joins-per-minute must be 0 (no limit) or positive")
+    app = create_app(args.db, max_image_bytes=args.max_image_bytes, audio_dir=args.audio_dir,
+                     joins_per_minute=args.joins_per_minute or None)
     logging.getLogger("uvicorn.access").addFilter(RedactTokens())
     uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level, access_log=not args.no_access_log,
                 ws_max_size=(args.max_image_bytes * 4) // 3 + BODY_OVERHEAD, timeout_graceful_shutdown=5,

@@ -24,6 +24,7 @@ from starlette.types import ASGIApp, Receive, Scope, Send
 
 from babblelab.mind.perception.features import use_one_opencv_thread
 from babblelab.server import admin, audio, dashboard
+from babblelab.server.limits import DEFAULT_JOINS_PER_MINUTE, JoinLimiter, TooManyJoins
 from babblelab.server.live import DEFAULT_MAX_IMAGE_BYTES, ApiError, LiveService
 from babblelab.server.schemas import (
     ErrorResponse,
@@ -51,14 +52,19 @@ ERRORS: dict[int | str, dict[str, Any]] = {
         409: "Not possible in the session's current state (stale or future iteration, ended session, no consent).",
         413: "Request body or image too large.",
         422: "Malformed body, unknown object, or bad answer.",
+        429: "Too many joins from one address; the Retry-After header says when to try again.",
     }.items()
 }
 
 
 def create_app(db_url: str | None = None, *, engine: Engine | None = None,
                max_image_bytes: int = DEFAULT_MAX_IMAGE_BYTES, audio_dir: str | Path | None = None,
-               static_dir: str | Path | None = None) -> FastAPI:
-    """Build the app on a migrated database (``db_url``, ``BABBLELAB_DATABASE_URL`` or the default file)."""
+               static_dir: str | Path | None = None,
+               joins_per_minute: float | None = DEFAULT_JOINS_PER_MINUTE) -> FastAPI:
+    """Build the app on a migrated database (``db_url``, ``BABBLELAB_DATABASE_URL`` or the default file).
+
+    ``joins_per_minute`` limits joins per client address (babblelab.server.limits; None: no limit).
+    """
     engine = engine or open_store(db_url)
     use_one_opencv_thread()  # request threads perceive side by side (SIFT studies)
     service = LiveService(engine, max_image_bytes=max_image_bytes)
@@ -72,7 +78,7 @@ def create_app(db_url: str | None = None, *, engine: Engine | None = None,
     app.state.engine = engine
     app.add_middleware(BodyLimit, max_bytes=(max_image_bytes * 4) // 3 + BODY_OVERHEAD)
     _install_error_handlers(app)
-    _participant_routes(app, service)
+    _participant_routes(app, service, JoinLimiter(joins_per_minute) if joins_per_minute else None)
     _websocket_route(app, service, max_image_bytes)
     app.include_router(admin.router(service))
     app.include_router(dashboard.router(service))
@@ -87,15 +93,21 @@ def session_token(credentials: HTTPAuthorizationCredentials | None = Depends(bea
 
 # Participant API -------------------------------------------------------------------------------
 
-def _participant_routes(app: FastAPI, service: LiveService) -> None:
+def _participant_routes(app: FastAPI, service: LiveService, join_limiter: JoinLimiter | None) -> None:
     @app.post("/api/studies/{slug}/join", response_model=JoinResponse, responses=ERRORS, tags=["participant"])
-    def join(slug: str, pilot: bool = Query(False, description="Mark the session as a pilot (kept apart from real data)."),
+    def join(request: Request, slug: str,
+             pilot: bool = Query(False, description="Mark the session as a pilot (kept apart from real data)."),
              body: JoinRequest | None = Body(None)) -> JoinResponse:
         """Join a study: a new pseudonymous participant, or the person behind a personal-link ``invite``.
 
         Returns the session's bearer token. The condition is allocated (balanced, seeded blocks)
-        but never sent to the participant.
+        but never sent to the participant. Joins per client address are limited (429 beyond).
         """
+        if join_limiter is not None:
+            try:
+                join_limiter.check(request.client.host if request.client else None)
+            except TooManyJoins as error:
+                raise ApiError(429, str(error), headers={"Retry-After": str(error.retry_after_s)}) from None
         return service.join(slug, pilot, body.invite if body else None)
 
     @app.get("/api/session", response_model=SessionState, responses=ERRORS, tags=["participant"])
@@ -220,7 +232,7 @@ def _validation_message(errors: Any) -> str:
 def _install_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(ApiError)
     async def api_error(_request: Request, error: ApiError) -> JSONResponse:
-        return JSONResponse({"detail": error.detail}, status_code=error.status)
+        return JSONResponse({"detail": error.detail}, status_code=error.status, headers=error.headers)
 
     @app.exception_handler(RequestValidationError)
     async def validation_error(_request: Request, error: RequestValidationError) -> JSONResponse:

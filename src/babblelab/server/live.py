@@ -64,10 +64,11 @@ ATTEMPTS = 4  # a conflicting insert is retried against the reloaded log this ma
 class ApiError(Exception):
     """An answer to bad input: becomes ``{"detail": message}`` with ``status``."""
 
-    def __init__(self, status: int, detail: str):
+    def __init__(self, status: int, detail: str, headers: dict[str, str] | None = None):
         super().__init__(detail)
         self.status = status
         self.detail = detail
+        self.headers = headers
 
 
 def word_audio_url(word: str) -> str:
