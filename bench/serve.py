@@ -174,12 +174,12 @@ async def _drive(args) -> dict:
         arrived = time.monotonic()
         arrivals = await asyncio.gather(*(_arrive(args, http) for _ in range(args.n)))
         arrival_s = time.monotonic() - arrived
-    started = time.monotonic()
+    started, cpu_started = time.monotonic(), _cpu_seconds(args.server_pid)
     stop_at = started + args.duration
     results = await asyncio.gather(*(
         _participant(row, args, crowd, pictures, arrivals[row], latencies, acks, errors, stop_at) for row in range(args.n)),
         return_exceptions=True)
-    wall = time.monotonic() - started
+    wall, give_cpu = time.monotonic() - started, _cpu_seconds(args.server_pid) - cpu_started
     failures = [repr(r) for r in results if isinstance(r, BaseException)]
     Path(args.acks).write_text(json.dumps(acks))
     ordered = sorted(latencies)
@@ -190,7 +190,9 @@ async def _drive(args) -> dict:
     return {"gives": len(latencies), "wall_s": round(wall, 2), "throughput_gives_per_s": round(len(latencies) / wall, 1),
             "p50_ms": pct(0.50), "p99_ms": pct(0.99), "max_ms": round(ordered[-1] * 1000, 2) if ordered else None,
             "mean_ms": round(statistics.fmean(ordered) * 1000, 2) if ordered else None,
-            "arrival_s": round(arrival_s, 2), "errors": errors[:3], "failures": failures[:3]}
+            "arrival_s": round(arrival_s, 2), "errors": errors[:3], "failures": failures[:3],
+            # the server's CPU while the participants gave (the arrival phase, with its robot starts, apart)
+            "server_cpu_ms_per_give": round(give_cpu * 1000 / len(latencies), 2) if latencies else None}
 
 
 # Orchestrator ------------------------------------------------------------------------------------
@@ -267,14 +269,13 @@ def _run_one(backend: str, n: int, args) -> dict:
                 driver = subprocess.run(
                     [sys.executable, __file__, "--drive", "--base", f"http://127.0.0.1:{port}", "--n", str(n),
                      "--duration", str(args.duration), "--think", str(args.think), "--iterations", str(args.iterations),
-                     "--perception", args.perception, "--acks", str(acks)] + (["--images"] if args.images else []),
+                     "--perception", args.perception, "--acks", str(acks), "--server-pid", str(server.pid)]
+                    + (["--images"] if args.images else []),
                     capture_output=True, text=True, timeout=args.duration * 4 + 900)
                 if driver.returncode != 0:
                     return {"backend": backend, "n": n, "error": driver.stderr[-2000:]}
                 result = json.loads(driver.stdout)
-                cpu = _cpu_seconds(server.pid) - cpu_before  # includes the arrival phase
-                result["server_cpu_s"] = round(cpu, 2)
-                result["server_cpu_ms_per_request"] = round(cpu * 1000 / max(1, result["gives"] + 2 * n), 2)
+                result["server_cpu_s"] = round(_cpu_seconds(server.pid) - cpu_before, 2)  # arrival included
             finally:
                 server.terminate()
                 server.wait(timeout=20)
@@ -319,6 +320,7 @@ def main() -> None:
     parser.add_argument("--drive", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--base", help=argparse.SUPPRESS)
     parser.add_argument("--acks", help=argparse.SUPPRESS)
+    parser.add_argument("--server-pid", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.perception == "sift":
         args.images = True  # SIFT perceives the picture, so every give carries one
