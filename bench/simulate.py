@@ -1,8 +1,12 @@
-"""Throughput of the batched simulator against the step-by-step (live server) path.
+"""Throughput of the batched simulator against the step-by-step (live server) path, and the
+wall time of one simulation on all local workers against one worker.
 
 Prints one JSON object. Both paths run the same sessions of the same study with the `atp`
 caregiver and the symbolic perceiver, in the same process, on one core. The baseline is the
 step-by-step path: one session at a time through ``Session.give``, as the server drives it.
+``parallel`` times one simulation (``--parallel-sessions`` of the same study) end to end, worker
+start-up included, with ``--workers 1`` (its baseline) and with every core; on a shared machine
+the load average says how many of those cores were really free.
 Not a test: run it with ``.venv/bin/python bench/simulate.py``.
 """
 
@@ -21,6 +25,7 @@ import numpy as np  # noqa: E402
 
 from babblelab.caregivers import load_caregiver  # noqa: E402
 from babblelab.simulate.batch import run_batch  # noqa: E402
+from babblelab.simulate.parallel import default_workers  # noqa: E402
 from babblelab.simulate.run import simulate  # noqa: E402
 from babblelab.simulate.stepwise import drive_session  # noqa: E402
 from babblelab.study import default_study  # noqa: E402
@@ -36,11 +41,25 @@ def batched(study, sessions: int, repeats: int) -> dict:
     """The simulator's own path (``simulate``: chunked batches), best CPU time of ``repeats``."""
     best = None
     for _ in range(repeats):
-        run, wall, cpu = _timed(lambda: simulate(study, "atp", ["dot"], sessions, seed=1))
+        run, wall, cpu = _timed(lambda: simulate(study, "atp", ["dot"], sessions, seed=1, workers=1))
         if best is None or cpu < best["cpu_seconds"]:
             best = {"sessions": sessions, "iterations": run.iterations, "wall_seconds": wall, "cpu_seconds": cpu}
     best["iterations_per_second"] = best["iterations"] / best["cpu_seconds"]
     return best
+
+
+def parallel(study, sessions: int, workers: int, repeats: int) -> dict:
+    """Best wall time of ``repeats`` for the same simulation on 1 worker and on ``workers``."""
+    def best_wall(count: int) -> dict:
+        runs = [_timed(lambda: simulate(study, "atp", ["dot"], sessions, seed=1, workers=count)) for _ in range(repeats)]
+        run, wall, _ = min(runs, key=lambda timed: timed[1])
+        return {"workers": run.workers, "backend": run.backend, "iterations": run.iterations, "wall_seconds": wall}
+
+    one, many = best_wall(1), best_wall(workers)
+    assert one["iterations"] == many["iterations"]  # the same simulation, wherever it ran
+    return {"sessions": sessions, "measure": "wall seconds of simulate(), worker start-up included; best of repeats",
+            "baseline": {"name": "1 worker (this process)", **one}, "all_workers": many,
+            "speedup_vs_1_worker": one["wall_seconds"] / many["wall_seconds"]}
 
 
 def stepwise(study, sessions: int) -> dict:
@@ -59,12 +78,15 @@ def main() -> None:
     parser.add_argument("--iterations", type=int, default=40, help="fixed iterations per session")
     parser.add_argument("--stepwise-sessions", type=int, default=100)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--parallel-sessions", type=int, default=40_000, help="sessions of the 1 vs all workers run")
+    parser.add_argument("--workers", type=int, default=default_workers(), help="all workers (default: every core)")
     args = parser.parse_args()
     study = default_study().with_overrides(end={"rule": "max_iterations", "max_iterations": args.iterations,
                                                 "min_iterations": 1})
     run_batch(study, "dot", load_caregiver("atp"), 1, np.arange(10))  # warm imports and caches
     fast = batched(study, args.sessions, args.repeats)
     slow = stepwise(study, args.stepwise_sessions)
+    side_by_side = parallel(study, args.parallel_sessions, args.workers, args.repeats)
     print(json.dumps({
         "benchmark": "simulate",
         "model": {"caregiver": "atp", "perception": "symbolic", "policy": study.policy.name,
@@ -74,6 +96,7 @@ def main() -> None:
         "baseline": {"name": "step-by-step Session.give path", **slow},
         "speedup_vs_baseline": fast["iterations_per_second"] / slow["iterations_per_second"],
         "targets": {"iterations_per_second": 2_000_000, "speedup_vs_baseline": 20},
+        "parallel": side_by_side,
         "machine": {"python": platform.python_version(), "numpy": np.__version__, "cpus": os.cpu_count(),
                     "load_average_1min": os.getloadavg()[0]},
     }, indent=2))

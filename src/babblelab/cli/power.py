@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+from babblelab.cli.simulate import add_execution_options, load_config, parse_params, progress_bar
 from babblelab.errors import UserError
 
 
@@ -40,10 +41,7 @@ def register(subparsers) -> None:
     parser.add_argument("--target", type=float, default=0.8,
                         help="power for the smallest-N answer (default: 0.8)")
     parser.add_argument("--seed", type=int, default=0, help="master seed (default: 0)")
-    parser.add_argument("--workers", type=int,
-                        help="local worker processes (default: every core this process may use; 1 = in this process)")
-    parser.add_argument("--dask", metavar="ADDRESS",
-                        help="run the chunks on a Dask cluster, e.g. tcp://scheduler:8786 (instead of local processes)")
+    add_execution_options(parser)
     parser.add_argument("--bootstrap-resamples", type=int, default=0, metavar="B",
                         help="also estimate the power of the BCa bootstrap interval of the difference with B resamples "
                              "per study (slow; default 0 = left out, with the reason in the output)")
@@ -54,13 +52,12 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from babblelab.cli.simulate import load_config, parse_params, progress_bar
-    from babblelab.simulate.power import (PowerDesign, condition_pair, default_workers, parse_n_values, report,
-                                          simulate_power, write_outputs)
+    from babblelab.simulate.parallel import workers_option
+    from babblelab.simulate.power import (PowerDesign, condition_pair, parse_n_values, report, simulate_power,
+                                          write_outputs)
 
     n_values = parse_n_values(args.n)
-    if args.workers is not None and args.workers < 1:
-        raise UserError("--workers must be at least 1")
+    workers = workers_option(args.workers)
     if not 0 < args.target <= 1:
         raise UserError(f"--target {args.target}: a power between 0 and 1")
     study = load_config(args)
@@ -69,8 +66,7 @@ def run(args) -> int:
                          args.seed, args.studies, args.bootstrap_resamples)
     update, close = progress_bar(args.studies * len(n_values), not args.no_progress, "study", "simulating studies")
     try:
-        result = simulate_power(design, n_values, args.alpha, args.workers or default_workers(), args.dask,
-                                on_progress=update)
+        result = simulate_power(design, n_values, args.alpha, workers, args.dask, on_progress=update)
     finally:
         close()
     output = report(result, args.target, inputs={"config": args.config})

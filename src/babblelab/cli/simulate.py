@@ -27,10 +27,19 @@ def register(subparsers) -> None:
     parser.add_argument("--max-iterations", type=int, help="override the end rule's max_iterations")
     parser.add_argument("--seed", type=int, default=0, help="master seed (default: 0)")
     parser.add_argument("--perception", choices=("symbolic", "sift"), help="override the study's perceiver")
+    add_execution_options(parser)
     parser.add_argument("--out", metavar="DIR", help="write trials.csv, sessions.csv, … and mar.png here")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(handler=run)
+
+
+def add_execution_options(parser) -> None:
+    """``--workers`` and ``--dask``, shared by simulate and power (babblelab.simulate.parallel)."""
+    parser.add_argument("--workers", type=int,
+                        help="local worker processes (default: every core this process may use; 1 = in this process)")
+    parser.add_argument("--dask", metavar="ADDRESS",
+                        help="run the chunks on a Dask cluster, e.g. tcp://scheduler:8786 (instead of local processes)")
 
 
 def parse_params(items: list[str]) -> dict:
@@ -74,14 +83,17 @@ def progress_bar(total: int, enabled: bool, unit: str = "session", desc: str = "
 
 
 def run(args) -> int:
+    from babblelab.simulate.parallel import workers_option
     from babblelab.simulate.run import plot_mar, records, resolve_conditions, simulate, summary
 
+    workers = workers_option(args.workers)
     study = load_config(args)
     conditions = resolve_conditions(study, args.condition)
     update, close = progress_bar(args.sessions * len(conditions), not args.no_progress)
     try:
         result = simulate(study, args.caregiver, conditions, args.sessions, args.seed, args.perception,
-                          parse_params(args.caregiver_param), progress=update)
+                          parse_params(args.caregiver_param), progress=update, workers=workers,
+                          dask_address=args.dask)
     finally:
         close()
     report = summary(result)
@@ -102,7 +114,8 @@ def run(args) -> int:
 def _print_summary(report: dict, out) -> None:
     print(f"SIMULATED study {report['study']}: {report['sessions']} sessions, {report['iterations']} iterations "
           f"in {report['seconds']:.2f} s ({report['iterations_per_second']:,.0f} it/s), caregiver "
-          f"{report['caregiver']}, perception {report['perception']}")
+          f"{report['caregiver']}, perception {report['perception']}; {report['backend']}, {report['workers']} "
+          f"worker{'s' if report['workers'] != 1 else ''}")
     for name, c in report["conditions"].items():
         median = c["median_convergence_time"]
         print(f"  {name:>14}: mean reward {c['mean_reward']:+.3f}, converged {c['converged_fraction']:.1%}, "

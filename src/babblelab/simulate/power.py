@@ -20,9 +20,8 @@ workers or Dask workers.
 from __future__ import annotations
 
 import math
-import os
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -30,6 +29,7 @@ import numpy as np
 from scipy import stats as sps
 
 from babblelab.errors import UserError
+from babblelab.simulate.parallel import Workers, default_workers  # noqa: F401 (default_workers: bench/power.py)
 
 OUTCOMES = ("mean_reward", "terminal_accuracy", "human_accuracy")
 SAMPLE_TESTS = ("welch_t", "mann_whitney")
@@ -387,62 +387,8 @@ def _totals(groups: dict) -> dict:
 
 
 # --------------------------------------------------------------------------- running the chunks
-def default_workers() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
-
-
-def execute(design: PowerDesign, chunks: list[Chunk], workers: int = 1, dask_address: str | None = None,
-            where: dict | None = None) -> Iterator[ChunkResult]:
-    """Run the chunks in this process, on local worker processes, or on a Dask cluster;
-    results come back in completion order (the caller places them by (n, first)).
-    ``where`` receives the backend's name and its number of workers."""
-    where = {} if where is None else where
-    if dask_address is not None:
-        yield from _execute_dask(design, chunks, dask_address, where)
-    elif workers <= 1 or len(chunks) == 1:
-        where.update(backend="this process", workers=1)
-        for chunk in chunks:
-            yield run_chunk(design, chunk)
-    else:
-        where.update(backend="local processes", workers=min(workers, len(chunks)))
-        yield from _execute_processes(design, chunks, where["workers"])
-
-
-def _execute_processes(design, chunks, workers) -> Iterator[ChunkResult]:
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    # forkserver, not fork: safe when the parent has threads (a progress bar, a Dask client);
-    # the server preloads this module so each worker starts without re-importing SciPy.
-    context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(["babblelab.simulate.power", "babblelab.simulate.batch"])
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        futures = [pool.submit(run_chunk, design, chunk) for chunk in chunks]
-        try:
-            for future in as_completed(futures):
-                yield future.result()
-        except BaseException:
-            for future in futures:
-                future.cancel()
-            raise
-
-
-def _execute_dask(design, chunks, address, where: dict) -> Iterator[ChunkResult]:
-    from dask.distributed import Client, as_completed
-
-    try:
-        client = Client(address, timeout="20s") if isinstance(address, str) else Client(address)
-    except (OSError, TimeoutError, ValueError) as error:
-        raise UserError(f"--dask {address}: cannot connect to the Dask scheduler: {error}") from None
-    with client:
-        where.update(backend="dask", workers=len(client.scheduler_info().get("workers", {})))
-        shared = client.scatter(design, broadcast=True)
-        futures = [client.submit(run_chunk, shared, chunk, pure=False) for chunk in chunks]
-        for future in as_completed(futures):
-            yield future.result()
+# Workers import these once, before their first chunk (SciPy is the slow part).
+WORKER_PRELOAD = ("babblelab.simulate.power", "babblelab.simulate.batch")
 
 
 # --------------------------------------------------------------------------- the power table
@@ -472,16 +418,18 @@ def simulate_power(design: PowerDesign, n_values: list[int], alpha: float = 0.05
     totals = {n: {outcome: {label: (np.zeros(design.studies), np.zeros(design.studies, dtype=np.int64))
                             for label in ("dot", "nondot")} for outcome in (*OUTCOMES, "event")} for n in n_values}
     chunks = plan_chunks(n_values, design.studies, sessions_per_batch)
-    started, cpu, where = time.perf_counter(), 0.0, {}
-    for result in execute(design, chunks, workers, dask_address, where):
-        cpu += result.cpu_seconds
-        for key, values in result.pvalues.items():
-            pvalues[result.n][key][result.first:result.first + len(values)] = values
-        _place_totals(totals[result.n], result.totals, result.first)
-        if on_progress is not None:
-            on_progress(result.count)
-    return PowerRun(design, list(n_values), alpha, pvalues, totals, time.perf_counter() - started, where["backend"],
-                    where["workers"], cpu)
+    started, cpu = time.perf_counter(), 0.0
+    # Chunks finish in any order; each is placed by (n, first), so the table does not depend on it.
+    with Workers(workers, dask_address, WORKER_PRELOAD) as pool:
+        for result in pool.map(run_chunk, design, chunks):
+            cpu += result.cpu_seconds
+            for key, values in result.pvalues.items():
+                pvalues[result.n][key][result.first:result.first + len(values)] = values
+            _place_totals(totals[result.n], result.totals, result.first)
+            if on_progress is not None:
+                on_progress(result.count)
+    return PowerRun(design, list(n_values), alpha, pvalues, totals, time.perf_counter() - started, pool.backend,
+                    pool.workers, cpu)
 
 
 def validate(design: PowerDesign, n_values, alpha: float) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -9,8 +10,11 @@ import numpy as np
 
 from babblelab.caregivers import load_caregiver
 from babblelab.errors import UserError
+from babblelab.simulate.parallel import THIS_PROCESS, Workers
 
-CHUNK = 5_000  # sessions per batch: long enough arrays, small enough to stay in cache (bench/simulate.py)
+CHUNK = 5_000  # sessions per batch at most: long enough arrays, small enough to stay in cache (bench/simulate.py)
+# Local workers import these once, before their first chunk.
+WORKER_PRELOAD = ("babblelab.simulate.run", "babblelab.simulate.batch", "babblelab.caregivers")
 
 
 @dataclass
@@ -19,8 +23,10 @@ class SimulationRun:
     caregiver: str
     seed: int
     perception: str
-    batches: dict = field(default_factory=dict)  # condition name -> list[BatchResult]
+    batches: dict = field(default_factory=dict)  # condition name -> list[BatchResult], in session-id order
     seconds: float = 0.0
+    backend: str = THIS_PROCESS  # where the batches ran (simulate.parallel) and on how many workers
+    workers: int = 1
 
     @property
     def sessions(self) -> int:
@@ -44,28 +50,70 @@ def resolve_conditions(study, condition: str) -> list[str]:
     raise UserError(f"unknown condition {condition!r}; use both, dot, nondot or one of {', '.join(names)}")
 
 
-def simulate(study, caregiver: str, conditions: list[str], sessions: int, seed: int,
-             perception: str | None = None, caregiver_params: dict | None = None, progress=None) -> SimulationRun:
-    """Run ``sessions`` sessions per condition; session ids never repeat across conditions."""
+@dataclass(frozen=True)
+class SimulationSpec:
+    """What every chunk of a run shares; small and picklable (sent to each worker once)."""
+
+    study: object
+    caregiver: str
+    caregiver_params: dict | None
+    seed: int
+    perception: str
+
+
+@dataclass(frozen=True)
+class SessionChunk:
+    """Sessions ``first .. stop − 1`` of one condition."""
+
+    condition: str
+    first: int
+    stop: int
+
+
+def plan_chunks(conditions: list[str], sessions: int, capacity: int = 1, chunk: int = CHUNK) -> list[SessionChunk]:
+    """Condition k owns session ids k·sessions … (k + 1)·sessions − 1 (ids never repeat across
+    conditions), cut into equal chunks of at most ``chunk`` sessions, and into enough chunks that
+    ``capacity`` workers all get one. Results do not depend on the cut: randomness is per session."""
+    pieces = min(sessions, max(math.ceil(sessions / chunk), math.ceil(capacity / len(conditions))))
+    bounds = [sessions * i // pieces for i in range(pieces + 1)]
+    return [SessionChunk(name, k * sessions + low, k * sessions + high)
+            for k, name in enumerate(conditions) for low, high in zip(bounds, bounds[1:])]
+
+
+def simulate_chunk(spec: SimulationSpec, chunk: SessionChunk):
+    """One batch of sessions; runs wherever ``Workers`` sends it, so it loads what it needs itself."""
     from babblelab.simulate.batch import run_batch
 
-    if sessions < 1:
-        raise UserError("--sessions must be at least 1")
-    load_caregiver(caregiver, caregiver_params)  # fail fast on a bad name or plugin
-    run = SimulationRun(study, caregiver, seed, perception or study.perception.kind)
-    if run.perception == "sift":
+    if spec.perception == "sift":
         from babblelab.mind.perception.features import use_one_opencv_thread
 
         use_one_opencv_thread()
+    caregiver = load_caregiver(spec.caregiver, spec.caregiver_params)
+    return run_batch(spec.study, chunk.condition, caregiver, spec.seed, np.arange(chunk.first, chunk.stop),
+                     spec.perception)
+
+
+def simulate(study, caregiver: str, conditions: list[str], sessions: int, seed: int,
+             perception: str | None = None, caregiver_params: dict | None = None, progress=None,
+             workers: int = 1, dask_address=None) -> SimulationRun:
+    """Run ``sessions`` sessions per condition on ``workers`` local processes or a Dask cluster;
+    ``progress(sessions_done)`` is called as each chunk finishes. The result is the same wherever it ran."""
+    if sessions < 1:
+        raise UserError("--sessions must be at least 1")
+    load_caregiver(caregiver, caregiver_params)  # fail fast on a bad name or plugin, before any worker starts
+    run = SimulationRun(study, caregiver, seed, perception or study.perception.kind)
+    spec = SimulationSpec(study, caregiver, caregiver_params, seed, run.perception)
     started = time.perf_counter()
-    for k, name in enumerate(conditions):
-        run.batches[name] = []
-        for first in range(0, sessions, CHUNK):
-            ids = np.arange(k * sessions + first, k * sessions + min(first + CHUNK, sessions))
-            result = run_batch(study, name, load_caregiver(caregiver, caregiver_params), seed, ids,
-                               run.perception, on_step=progress)
-            run.batches[name].append(result)
+    finished = {name: [] for name in conditions}
+    with Workers(workers, dask_address, WORKER_PRELOAD) as pool:
+        for result in pool.map(simulate_chunk, spec, plan_chunks(conditions, sessions, pool.capacity)):
+            finished[result.condition].append(result)
+            if progress is not None:
+                progress(len(result.sessions))
     run.seconds = time.perf_counter() - started
+    # Chunks finish in any order; a condition's batches are kept in session-id order.
+    run.batches = {name: sorted(chunks, key=lambda b: int(b.sessions[0])) for name, chunks in finished.items()}
+    run.backend, run.workers = pool.backend, pool.workers
     return run
 
 
@@ -156,6 +204,8 @@ def summary(run: SimulationRun) -> dict:
         "iterations": run.iterations,
         "seconds": round(run.seconds, 4),
         "iterations_per_second": run.iterations / run.seconds if run.seconds > 0 else None,
+        "backend": run.backend,
+        "workers": run.workers,
         "conditions": {name: condition_summary(run.study, chunks) for name, chunks in run.batches.items()},
     }
     effect = _effect(run.study, run, metrics)
