@@ -15,6 +15,7 @@ from typing import Iterable
 
 from babblelab.session.events import Event
 from babblelab.session.metrics import summarize
+from babblelab.study.godspeed import GODSPEED_ITEMS, GODSPEED_SERIES, series_items, series_means
 
 TRIAL_COLUMNS = ("study", "participant", "session", "condition", "feedback", "pilot", "simulated", "perception",
                  "caregiver", "policy", "seed", "iteration", "need", "word", "p_word", "word_known", "object",
@@ -24,10 +25,13 @@ SESSION_COLUMNS = ("study", "participant", "session", "condition", "feedback", "
                    "caregiver", "policy", "seed", "vocabulary", "iterations", "end_reason", "mean_reward",
                    "terminal_accuracy", "human_accuracy", "converged", "convergence_time", "censored", "mar_auc",
                    "started_at", "ended_at")
+# Per series: its items, then its mean (godspeed_<series>); empty where Godspeed was not asked.
+GODSPEED_COLUMNS = tuple(column for series in GODSPEED_SERIES
+                         for column in (*(f"godspeed_{i}" for i in series_items(series.id)), f"godspeed_{series.id}"))
 QUESTIONNAIRE_COLUMNS = ("study", "participant", "session", "condition", "feedback", "pilot", "simulated",
                          "sam_valence", "sam_arousal", "sam_dominance", "likert_reaction_wanted",
                          "likert_visual_wanted", "likert_audible_wanted", "likert_response_unwanted",
-                         "likert_appearance", "comments", "answered_at")
+                         "likert_appearance", *GODSPEED_COLUMNS, "comments", "answered_at")
 
 DESCRIPTIONS = {
     "study": "Study slug.",
@@ -75,6 +79,11 @@ DESCRIPTIONS = {
     "likert_audible_wanted": "Table 1: the robot's audible response when given an object it wanted (1-5).",
     "likert_response_unwanted": "Table 1: the robot's response when given an object it didn't want (1-5).",
     "likert_appearance": "Table 1: impression of the robot's appearance (1-5).",
+    **{f"godspeed_{item.id}": f"Godspeed {series.name.lower()}: {item.left} (1) to {item.right} (5)."
+       for series in GODSPEED_SERIES for item in GODSPEED_ITEMS if item.series == series.id},
+    **{f"godspeed_{series.id}": f"Godspeed {series.name.lower()}: mean of its {len(series.anchors)} items (1-5); "
+                                "empty unless all were answered."
+       for series in GODSPEED_SERIES},
     "comments": "Free-text comments.",
     "answered_at": "UTC time the questionnaire was answered.",
 }
@@ -158,7 +167,15 @@ def questionnaire_row(record: SessionRecord) -> dict | None:
     row.update({f"sam_{k}": sam.get(k) for k in ("valence", "arousal", "dominance")})
     row.update({f"likert_{k}": likert.get(k) for k in ("reaction_wanted", "visual_wanted", "audible_wanted",
                                                         "response_unwanted", "appearance")})
+    row.update(_godspeed_cells(answered.data.get("godspeed", {})))
     return row
+
+
+def _godspeed_cells(answers: dict) -> dict:
+    """Item scores and series means; every cell empty (None) for a study without Godspeed."""
+    cells = {f"godspeed_{item.id}": answers.get(item.id) for item in GODSPEED_ITEMS}
+    cells.update({f"godspeed_{series}": mean for series, mean in series_means(answers).items()})
+    return cells
 
 
 def _cell(value) -> str:

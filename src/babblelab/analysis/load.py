@@ -17,6 +17,7 @@ from pathlib import Path
 import pandas as pd
 
 from babblelab.errors import UserError
+from babblelab.export import GODSPEED_COLUMNS
 
 TRIAL_COLUMNS = (
     "study", "participant", "session", "condition", "feedback", "pilot", "simulated", "perception", "caregiver",
@@ -35,7 +36,7 @@ LIKERT_ITEMS = (
 )
 QUESTIONNAIRE_COLUMNS = (
     "study", "participant", "session", "condition", "feedback", "pilot", "simulated",
-    *(f"sam_{d}" for d in SAM_DIMENSIONS), *LIKERT_ITEMS, "comments", "answered_at",
+    *(f"sam_{d}" for d in SAM_DIMENSIONS), *LIKERT_ITEMS, *GODSPEED_COLUMNS, "comments", "answered_at",
 )
 
 # Columns the analysis reads; the other contract columns may be absent without harm.
@@ -49,7 +50,8 @@ _NUMBERS = {
     "trials.csv": ("iteration", "reward", "mar", "p_word", "reaction_time_ms"),
     "sessions.csv": ("iterations", "mean_reward", "terminal_accuracy", "human_accuracy", "convergence_time",
                      "mar_auc"),
-    "questionnaires.csv": (*(f"sam_{d}" for d in SAM_DIMENSIONS), *LIKERT_ITEMS),
+    # Godspeed columns are absent from exports made before them: filled empty, like any optional column.
+    "questionnaires.csv": (*(f"sam_{d}" for d in SAM_DIMENSIONS), *LIKERT_ITEMS, *GODSPEED_COLUMNS),
 }
 _REQUIRED_VALUES = {  # columns where an empty cell is a broken export, not a missing answer
     "trials.csv": ("session", "condition", "iteration", "reward"),

@@ -40,9 +40,12 @@ from babblelab.store.writer import writer_for
 from babblelab.store.models import SessionRow, StudyRow, utcnow
 from babblelab.study import Study, parse_study
 from babblelab.study.config import LIKERT_ITEMS
+from babblelab.study.godspeed import GODSPEED_ITEMS, GODSPEED_SERIES
 from babblelab.server.schemas import (
     GiveRequest,
     GiveResponse,
+    GodspeedItemInfo,
+    GodspeedSeriesInfo,
     JoinResponse,
     LikertItem,
     ObjectInfo,
@@ -450,6 +453,10 @@ def study_info(study: Study) -> StudyInfo:
         objects=[ObjectInfo(id=o.id, label=o.label, key=o.key) for o in study.objects],
         questionnaires=QuestionnaireFlags(sam=q.sam, likert=q.likert, godspeed=q.godspeed, comments=q.comments),
         likert_items=[LikertItem(id=k, text=v) for k, v in LIKERT_ITEMS.items()] if q.likert else [],
+        godspeed_series=[GodspeedSeriesInfo(id=s.id, name=s.name, prompt=s.prompt) for s in GODSPEED_SERIES]
+        if q.godspeed else [],
+        godspeed_items=[GodspeedItemInfo(id=i.id, series=i.series, left=i.left, right=i.right) for i in GODSPEED_ITEMS]
+        if q.godspeed else [],
     )
 
 
@@ -470,15 +477,29 @@ def _phase(engine: Session, study: Study) -> str:
     return "done"
 
 
+# What a study that asks a section says when it is missing.
+_REQUIRED_WHEN_ASKED = {
+    "sam": "sam: the Self-Assessment Manikin answers are required (valence, arousal, dominance)",
+    "likert": "likert: the five Likert answers are required",
+    "godspeed": f"godspeed: all {len(GODSPEED_ITEMS)} Godspeed answers are required (see study.godspeed_items)",
+}
+
+
 def _questionnaire_answers(study: Study, request: QuestionnaireRequest) -> dict[str, Any]:
     q = study.questionnaires
-    if q.sam and request.sam is None:
-        raise ApiError(422, "sam: the Self-Assessment Manikin answers are required (valence, arousal, dominance)")
-    if q.likert and request.likert is None:
-        raise ApiError(422, "likert: the five Likert answers are required")
+    for section, required in _REQUIRED_WHEN_ASKED.items():
+        asked, given = getattr(q, section), getattr(request, section)
+        if asked and given is None:
+            raise ApiError(422, required)
+        # Refused, not dropped: answers to a section the study never showed are a client bug.
+        if given is not None and not asked:
+            raise ApiError(422, f"{section}: this study does not ask it; leave it out")
+    if request.comments and not q.comments:
+        raise ApiError(422, "comments: this study does not ask for comments; leave them out")
     return {
         "sam": request.sam.model_dump() if request.sam else None,
         "likert": request.likert.model_dump() if request.likert else None,
+        "godspeed": request.godspeed.model_dump() if request.godspeed else None,
         "comments": request.comments,
     }
 

@@ -8,7 +8,9 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, create_model
+
+from babblelab.study.godspeed import GODSPEED_ITEMS
 
 Score = Annotated[int, Field(ge=1, le=5, description="1 to 5")]
 
@@ -41,6 +43,19 @@ class LikertItem(BaseModel):
     text: str
 
 
+class GodspeedSeriesInfo(BaseModel):
+    id: str
+    name: str
+    prompt: str = Field(description="What the participant rates in this series (a heading for its items).")
+
+
+class GodspeedItemInfo(BaseModel):
+    id: str
+    series: str = Field(description="Id of the item's series.")
+    left: str = Field(description="Anchor of score 1.")
+    right: str = Field(description="Anchor of score 5.")
+
+
 class QuestionnaireFlags(BaseModel):
     sam: bool
     likert: bool
@@ -58,6 +73,8 @@ class StudyInfo(BaseModel):
     objects: list[ObjectInfo]
     questionnaires: QuestionnaireFlags
     likert_items: list[LikertItem]
+    godspeed_series: list[GodspeedSeriesInfo] = Field(description="Empty unless the study asks Godspeed.")
+    godspeed_items: list[GodspeedItemInfo] = Field(description="Empty unless the study asks Godspeed; in order.")
 
 
 class Prompt(BaseModel):
@@ -114,9 +131,17 @@ class LikertAnswers(_Body):
     appearance: Score
 
 
+# One required field per item, built from the item data so the two cannot drift apart.
+GodspeedAnswers = create_model(
+    "GodspeedAnswers", __base__=_Body,
+    **{item.id: (Score, Field(description=f"{item.left} (1) to {item.right} (5)")) for item in GODSPEED_ITEMS},
+)
+
+
 class QuestionnaireRequest(_Body):
     sam: SamAnswers | None = Field(None, description="Self-Assessment Manikin (required when the study asks it).")
     likert: LikertAnswers | None = Field(None, description="The five items of the paper's Table 1 (required when asked).")
+    godspeed: GodspeedAnswers | None = Field(None, description="Every Godspeed item (required when asked).")  # type: ignore[valid-type]
     comments: str = Field("", max_length=5000)
 
 

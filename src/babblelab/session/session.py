@@ -262,12 +262,16 @@ class Session:
 
 
 SAM_DIMENSIONS = ("valence", "arousal", "dominance")
+# Kept in the event only when answered: logs from before Godspeed have no such key, and a
+# replay must rebuild every stored event exactly.
+_SECTIONS_KEPT_ONLY_WHEN_ANSWERED = ("godspeed",)
 
 
-def _likert_items():
+def _questionnaire_items() -> dict[str, tuple[str, ...]]:
     from babblelab.study.config import LIKERT_ITEMS
+    from babblelab.study.godspeed import GODSPEED_ITEM_IDS
 
-    return tuple(LIKERT_ITEMS)
+    return {"sam": SAM_DIMENSIONS, "likert": tuple(LIKERT_ITEMS), "godspeed": GODSPEED_ITEM_IDS}
 
 
 def _rating(value, where: str) -> int:
@@ -276,17 +280,23 @@ def _rating(value, where: str) -> int:
     return value
 
 
+def _checked_section(section: str, given: Any, items: tuple[str, ...]) -> dict[str, int]:
+    if not isinstance(given, Mapping):
+        raise QuestionnaireError(f"{section} must be an object of item: score")
+    unknown = sorted(set(given) - set(items))
+    if unknown:
+        raise QuestionnaireError(f"unknown questionnaire item(s): {', '.join(f'{section}.{k}' for k in unknown)}")
+    return {k: _rating(given[k], f"{section}.{k}") for k in items if k in given}
+
+
 def _checked_answers(answers: Mapping[str, Any]) -> dict:
-    sam = answers.get("sam") or {}
-    likert = answers.get("likert") or {}
     comments = answers.get("comments") or ""
     if not isinstance(comments, str) or len(comments) > 5000:
         raise QuestionnaireError("comments must be text of at most 5000 characters")
-    unknown = set(sam) - set(SAM_DIMENSIONS) or set(likert) - set(_likert_items())
-    if unknown:
-        raise QuestionnaireError(f"unknown questionnaire item(s): {', '.join(sorted(unknown))}")
-    return {
-        "sam": {k: _rating(sam[k], f"sam.{k}") for k in SAM_DIMENSIONS if k in sam},
-        "likert": {k: _rating(likert[k], f"likert.{k}") for k in _likert_items() if k in likert},
-        "comments": comments,
-    }
+    checked = {}
+    for section, items in _questionnaire_items().items():
+        given = answers.get(section)
+        if given is None and section in _SECTIONS_KEPT_ONLY_WHEN_ANSWERED:
+            continue
+        checked[section] = _checked_section(section, given or {}, items)
+    return {**checked, "comments": comments}
