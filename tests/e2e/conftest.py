@@ -52,6 +52,7 @@ caption = true
 [questionnaires]
 sam = true
 likert = true
+godspeed = {godspeed}
 comments = true
 """
 
@@ -88,8 +89,10 @@ def built_app() -> Path:
     return APP_INDEX
 
 
-def create_study(db_url: str, workdir: Path, slug: str, condition: str, iterations: int, seed: int) -> Study:
-    toml = STUDY_TOML.format(slug=slug, condition=condition, iterations=iterations, seed=seed)
+def create_study(db_url: str, workdir: Path, slug: str, condition: str, iterations: int, seed: int,
+                 godspeed: bool = False) -> Study:
+    toml = STUDY_TOML.format(slug=slug, condition=condition, iterations=iterations, seed=seed,
+                             godspeed=str(godspeed).lower())
     path = workdir / f"{slug}.toml"
     path.write_text(toml)
     out = subprocess.run([BABBLELAB, "study", "create", str(path), "--db", db_url],
@@ -123,6 +126,7 @@ def server(built_app: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterato
         "dot": create_study(db_url, workdir, "e2e-dot", "dot", 6, 5),
         "nondot": create_study(db_url, workdir, "e2e-nondot", "nondot", 6, 6),
         "shots": create_study(db_url, workdir, "e2e-shots", "dot", 24, 7),
+        "godspeed": create_study(db_url, workdir, "e2e-godspeed", "dot", 2, 8, godspeed=True),
     }
     port = free_port()
     log = workdir / "serve.log"

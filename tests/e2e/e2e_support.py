@@ -22,6 +22,7 @@ from PIL import Image
 from sqlalchemy import create_engine, text
 
 from babblelab.study import parse_study
+from babblelab.study.godspeed import GODSPEED_ITEMS
 
 BABBLELAB = str(Path(sys.executable).with_name("babblelab"))  # the installed entry point
 AXE_JS = Path(__file__).resolve().parents[2] / "web" / "node_modules" / "axe-core" / "axe.min.js"
@@ -194,6 +195,13 @@ class Participant:
             self.choose_radio(f"fieldset:has(input[data-item={item}])", value)
         self.press_button("Continue")
 
+    def godspeed(self, answers: dict[str, int]) -> None:
+        """Every semantic differential of the Godspeed screen, in its order, then Continue."""
+        self.wait_screen("godspeed")
+        for item, value in answers.items():
+            self.choose_radio(f"fieldset:has(input[data-item={item}])", value)
+        self.press_button("Continue")
+
     def comments(self, text_: str) -> None:
         self.wait_screen("comments")
         self.tab_to("textarea")
@@ -256,6 +264,8 @@ def canvas_frames(participant: Participant, gap_ms: int = 600) -> tuple[bytes, b
 SAM = {"valence": 4, "arousal": 2, "dominance": 5}
 LIKERT = {"reaction_wanted": 5, "visual_wanted": 4, "audible_wanted": 3, "response_unwanted": 2, "appearance": 1}
 COMMENT = "The robot nodded when it got a drink. Ünïcode ok?"
+# Every score 1..5 appears, the series means differ, and the order is the screen's.
+GODSPEED = {item.id: 1 + (number * 2) % 5 for number, item in enumerate(GODSPEED_ITEMS)}
 
 
 class Audit:
@@ -284,11 +294,14 @@ class Audit:
 
 
 def run_session(base_url: str, context: Any, slug: str, choose: Any, audit: bool = True,
-                on_sam: Any = None, on_trial: Any = None, page: Any = None) -> tuple[Participant, Audit, list[dict[str, Any]], str]:
+                on_sam: Any = None, on_trial: Any = None, page: Any = None, godspeed: bool = False,
+                on_godspeed: Any = None) -> tuple[Participant, Audit, list[dict[str, Any]], str]:
     """Consent to debrief by keyboard; ``choose(participant, iteration)`` returns the key to press.
 
     ``on_trial(participant, iteration)`` runs at each ready prompt, ``on_sam(participant)``
-    on the manikin screen; with ``audit`` every screen is checked by axe and for target sizes.
+    on the manikin screen, ``on_godspeed(participant)`` on the Godspeed screen (shown when
+    ``godspeed``: the study asks it); with ``audit`` every screen is checked by axe and for
+    target sizes.
     """
     participant = Participant(page or context.new_page(), slug)
     checks = Audit(participant)
@@ -328,6 +341,12 @@ def run_session(base_url: str, context: Any, slug: str, choose: Any, audit: bool
     participant.wait_screen("likert")
     check("likert")
     participant.likert(LIKERT)
+    if godspeed:
+        participant.wait_screen("godspeed")
+        check("godspeed")
+        if on_godspeed:
+            on_godspeed(participant)
+        participant.godspeed(GODSPEED)
     participant.wait_screen("comments")
     check("comments")
     participant.comments(COMMENT)
@@ -336,8 +355,10 @@ def run_session(base_url: str, context: Any, slug: str, choose: Any, audit: bool
     return participant, checks, replies, code
 
 
-def assert_stored(stored: StoredSession, replies: list[dict[str, Any]], iterations: int, code: str) -> None:
-    """Every trial once, the answers as entered and one valid 256x256 PNG per trial."""
+def assert_stored(stored: StoredSession, replies: list[dict[str, Any]], iterations: int, code: str,
+                  godspeed: dict[str, int] | None = None) -> None:
+    """Every trial once, the answers as entered (Godspeed's only where asked) and one valid
+    256x256 PNG per trial."""
     assert stored.status == "done"
     assert stored.completion_code == code
     for kind in ("need_expressed", "babbled", "object_given", "outcome"):
@@ -351,6 +372,7 @@ def assert_stored(stored: StoredSession, replies: list[dict[str, Any]], iteratio
     assert answers[0]["sam"] == SAM
     assert answers[0]["likert"] == LIKERT
     assert answers[0]["comments"] == COMMENT
+    assert answers[0].get("godspeed") == godspeed
     # The export's reaction_time_ms comes only from the client: time from the prompt to the choice.
     times = [g["reaction_time_ms"] for g in stored.of("object_given")]
     assert all(isinstance(t, (int, float)) and 0 < t < 60_000 for t in times), f"reaction times {times}"

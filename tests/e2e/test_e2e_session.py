@@ -14,7 +14,13 @@ from typing import Any
 
 import pytest
 
-from e2e_support import BABBLELAB, COMMENT, LIKERT, SAM, Participant, Server, assert_stored, canvas_frames, read_session, right_key, run_session, wrong_key
+from statistics import fmean
+
+from babblelab.study.godspeed import GODSPEED_ITEMS, GODSPEED_SERIES
+from e2e_support import (
+    AXE_JS, BABBLELAB, COMMENT, GODSPEED, LIKERT, SAM, Participant, Server, assert_stored, canvas_frames, read_session,
+    right_key, run_session, wrong_key,
+)
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
 
@@ -35,8 +41,9 @@ def assert_nothing_failed(participant: Participant, stored: Any) -> None:
         assert audio[name][0] == 200 and audio[name][1].startswith("audio/"), (name, audio[name])
 
 
-def assert_exported(server: Server, slug: str, stored: Any, out: Path) -> None:
-    """The tidy export (``babblelab export``) carries the browser's trials and answers."""
+def assert_exported(server: Server, slug: str, stored: Any, out: Path) -> dict[str, str]:
+    """The tidy export (``babblelab export``) carries the browser's trials and answers; returns
+    the session's row of questionnaires.csv."""
     done = subprocess.run([BABBLELAB, "export", slug, "--db", server.db_url, "--out", str(out / "export")],
                           capture_output=True, text=True, check=False)
     assert done.returncode == 0, done.stderr
@@ -48,6 +55,7 @@ def assert_exported(server: Server, slug: str, stored: Any, out: Path) -> None:
     assert len(answers) == 1
     assert (answers[0]["sam_valence"], answers[0]["likert_appearance"], answers[0]["comments"]) == (
         str(SAM["valence"]), str(LIKERT["appearance"]), COMMENT)
+    return answers[0]
 
 
 def test_dot_session_by_keyboard(server: Server, context: Any, screenshots: Path, tmp_path: Path) -> None:
@@ -122,3 +130,50 @@ def reload_keeps_drafts(participant: Participant) -> None:
     participant.page.reload()
     participant.wait_screen("sam")
     assert participant.page.locator("input[data-dimension=valence]:checked").get_attribute("value") == str(SAM["valence"])
+
+
+def test_godspeed_session_by_keyboard(server: Server, context: Any, screenshots: Path, tmp_path: Path) -> None:
+    """A study that asks Godspeed: after the Likert items, 24 semantic differentials answered by
+    keyboard, stored as entered, exported as items and series means. The screen passes axe and
+    the target sizes at desktop size and, narrowed to a phone, without sideways scrolling."""
+    study = server.studies["godspeed"]
+
+    def on_a_phone(participant: Participant) -> None:
+        page = participant.page
+        page.screenshot(path=str(screenshots / "godspeed.png"), full_page=True)
+        page.set_viewport_size({"width": 390, "height": 844})
+        try:
+            assert participant.axe(AXE_JS) == []
+            count, small = participant.small_targets()
+            assert count >= 5 * len(GODSPEED_ITEMS) and small == [], small
+            assert page.evaluate("document.documentElement.scrollWidth <= window.innerWidth")
+            page.screenshot(path=str(screenshots / "godspeed-phone.png"), full_page=True)
+        finally:
+            page.set_viewport_size({"width": 1280, "height": 900})
+        refused_until_complete(participant)
+
+    participant, audit, replies, code = run_session(server.base, context, study.slug,
+                                                    right_key(server.db_url, study.toml),
+                                                    godspeed=True, on_godspeed=on_a_phone)
+    assert audit.screens == ["consent", "instructions", "start", "trial", "feedback", "sam", "likert", "godspeed",
+                             "comments", "debrief"]
+    audit.assert_clean()
+    stored = read_session(server.db_url, participant.token())
+    assert_stored(stored, replies, 2, code, godspeed=GODSPEED)
+    assert_nothing_failed(participant, stored)
+    row = assert_exported(server, study.slug, stored, tmp_path)
+    assert {item.id: int(row[f"godspeed_{item.id}"]) for item in GODSPEED_ITEMS} == GODSPEED
+    for series in GODSPEED_SERIES:
+        expected = fmean(GODSPEED[i.id] for i in GODSPEED_ITEMS if i.series == series.id)
+        assert abs(float(row[f"godspeed_{series.id}"]) - expected) < 1e-9, series.id
+
+
+def refused_until_complete(participant: Participant) -> None:
+    """Continue with a row unanswered stays on the screen, says so, and takes focus to that row."""
+    page = participant.page
+    page.get_by_role("button", name="Continue").focus()
+    page.keyboard.press("Enter")
+    assert participant.state()["screen"] == "godspeed"
+    assert "24 left" in page.locator(".form-error").inner_text()
+    assert page.evaluate("document.activeElement.dataset.item") == GODSPEED_ITEMS[0].id
+    page.locator("h1").focus()  # where the screen put focus on arrival: Tab reaches the first row next

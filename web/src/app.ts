@@ -6,9 +6,10 @@ import { ApiClient, ApiError, NetworkError } from './api';
 import { AudioPlayer } from './audio';
 import { EMPTY_PROGRESS, nextQuestionnaireStep, parseProgress, screenFor, type LocalProgress, type PageRuntime, type QuestionnaireStep, type Screen } from './flow';
 import { h } from './dom';
+import { godspeedGroups, questionnaireAnswers } from './questionnaire';
 import * as screens from './screens';
 import type { Stage } from './scene';
-import type { GiveReply, ObjectId, Prompt, QuestionnaireAnswers, SessionState } from './types';
+import type { GiveReply, ObjectId, Prompt, SessionState } from './types';
 
 export interface TestHook {
   state: { screen: Screen | 'error'; phase: string | null; iteration: number | null; word: string | null; busy: boolean; lastOutcome: GiveReply | null };
@@ -126,6 +127,8 @@ export class App {
         return screens.samScreen(this.local.sam, (dim, v) => this.draft(() => (this.local.sam[dim] = v)), () => this.nextStep('sam'), this.nextLabel('sam'));
       case 'likert':
         return screens.likertScreen(this.likertItems(), this.local.likert, (id, v) => this.draft(() => (this.local.likert[id] = v)), () => this.nextStep('likert'), this.nextLabel('likert'));
+      case 'godspeed':
+        return screens.godspeedScreen(godspeedGroups(study), this.local.godspeed, (id, v) => this.draft(() => (this.local.godspeed[id] = v)), () => this.nextStep('godspeed'), this.nextLabel('godspeed'));
       case 'comments':
         return screens.commentsScreen(this.local.comments, (text) => this.draft(() => (this.local.comments = text)), () => this.submitQuestionnaire());
       case 'finish':
@@ -340,11 +343,7 @@ export class App {
   }
 
   private async submitQuestionnaire(): Promise<void> {
-    const q = this.server!.study.questionnaires;
-    const answers: QuestionnaireAnswers = {};
-    if (q.sam) answers.sam = this.local.sam as QuestionnaireAnswers['sam'];
-    if (q.likert) answers.likert = this.local.likert;
-    if (q.comments) answers.comments = this.local.comments;
+    const answers = questionnaireAnswers(this.server!.study, this.local);
     await this.act(async () => this.setServer(await this.d.api.questionnaire(answers)));
   }
 

@@ -5,7 +5,8 @@
  */
 import type { SamAnswers, SessionState, Study } from './types';
 
-export type QuestionnaireStep = 'sam' | 'likert' | 'comments';
+export type QuestionnaireStep = 'sam' | 'likert' | 'godspeed' | 'comments';
+const QUESTIONNAIRE_STEPS: QuestionnaireStep[] = ['sam', 'likert', 'godspeed', 'comments'];
 
 export type Screen =
   | 'loading'
@@ -23,6 +24,7 @@ export interface LocalProgress {
   questionnaireStep: QuestionnaireStep | null;
   sam: Partial<SamAnswers>;
   likert: Record<string, number>;
+  godspeed: Record<string, number>;
   comments: string;
 }
 
@@ -38,12 +40,12 @@ export const EMPTY_PROGRESS: LocalProgress = {
   questionnaireStep: null,
   sam: {},
   likert: {},
+  godspeed: {},
   comments: '',
 };
 
 export function questionnaireSteps(study: Study): QuestionnaireStep[] {
-  const all: QuestionnaireStep[] = ['sam', 'likert', 'comments'];
-  return all.filter((step) => study.questionnaires[step]);
+  return QUESTIONNAIRE_STEPS.filter((step) => study.questionnaires[step]);
 }
 
 /** The step after `step`, or 'finish' when the answers are ready to submit. */
@@ -86,6 +88,7 @@ export function parseProgress(raw: string | null): LocalProgress {
       questionnaireStep: isStep(data.questionnaireStep) ? data.questionnaireStep : null,
       sam: typeof data.sam === 'object' && data.sam ? data.sam : {},
       likert: typeof data.likert === 'object' && data.likert ? data.likert : {},
+      godspeed: typeof data.godspeed === 'object' && data.godspeed ? data.godspeed : {},
       comments: typeof data.comments === 'string' ? data.comments : '',
     };
   } catch {
@@ -94,5 +97,5 @@ export function parseProgress(raw: string | null): LocalProgress {
 }
 
 function isStep(value: unknown): value is QuestionnaireStep {
-  return value === 'sam' || value === 'likert' || value === 'comments';
+  return QUESTIONNAIRE_STEPS.includes(value as QuestionnaireStep);
 }

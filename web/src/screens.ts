@@ -4,7 +4,8 @@
  */
 import { h, paragraphs, uniqueId } from './dom';
 import { samQuestion } from './manikin';
-import type { LikertItem, SamAnswers, SamDimension, Study, StudyObject } from './types';
+import { unanswered, type GodspeedGroup } from './questionnaire';
+import type { GodspeedItem, LikertItem, SamAnswers, SamDimension, Study, StudyObject } from './types';
 
 /** Paper Table 1, used only if the server sends no items. */
 export const DEFAULT_LIKERT_ITEMS: LikertItem[] = [
@@ -151,7 +152,7 @@ export function samScreen(draft: Partial<SamAnswers>, onChange: (d: SamDimension
 export function likertScreen(items: LikertItem[], draft: Record<string, number>, onChange: (id: string, v: number) => void, onNext: () => void, nextLabel: string): HTMLElement {
   const error = alertBox();
   const next = () => {
-    if (items.some((item) => draft[item.id] === undefined)) {
+    if (unanswered(items.map((item) => item.id), draft).length > 0) {
       error.textContent = 'Please answer every question.';
       return;
     }
@@ -176,6 +177,53 @@ function likertItem(item: LikertItem, value: number | undefined, onChange: (v: n
     return h('label', { class: 'likert-option' }, input, h('span', { class: 'likert-number' }, String(i + 1)), h('span', { class: 'likert-label' }, label));
   });
   return h('fieldset', { class: 'likert-question' }, h('legend', {}, item.text), h('div', { class: 'likert-row' }, ...options));
+}
+
+export function godspeedScreen(groups: GodspeedGroup[], draft: Record<string, number>, onChange: (id: string, v: number) => void, onNext: () => void, nextLabel: string): HTMLElement {
+  const error = alertBox();
+  const root = h('section', { class: 'screen' });
+  const next = () => {
+    const missing = unanswered(groups.flatMap((g) => g.items.map((item) => item.id)), draft);
+    if (missing.length > 0) {
+      error.textContent = `Please choose a number in each row (${missing.length} left).`;
+      // With 24 rows the gap may be far up the page: take the participant to it.
+      root.querySelector<HTMLInputElement>(`input[data-item="${missing[0]}"]`)?.focus();
+      return;
+    }
+    onNext();
+  };
+  root.append(
+    heading('Your impressions'),
+    h('p', {}, 'Each row has two opposite words. Choose a number from 1 to 5: 1 is closest to the word on the left, 5 is closest to the word on the right, and 3 is in between.'),
+    ...groups.map((group) => godspeedGroup(group, draft, onChange)),
+    error,
+    primary(nextLabel, next),
+  );
+  return root;
+}
+
+function godspeedGroup(group: GodspeedGroup, draft: Record<string, number>, onChange: (id: string, v: number) => void): HTMLElement {
+  return h('div', { class: 'differential-group' }, h('h2', {}, group.prompt), ...group.items.map((item) => differentialRow(item, draft[item.id], (v) => onChange(item.id, v))));
+}
+
+/** A 5-point semantic differential: the anchors at the ends, five native radios between. */
+function differentialRow(item: GodspeedItem, value: number | undefined, onChange: (v: number) => void): HTMLFieldSetElement {
+  const name = uniqueId(`godspeed-${item.id}`);
+  const options = [1, 2, 3, 4, 5].map((score) => {
+    const input = h('input', { type: 'radio', name, value: score, 'data-item': item.id, onchange: () => onChange(score) });
+    input.checked = value === score;
+    // The end points say their anchor to screen readers, which do not hear the visible words.
+    const anchor = score === 1 ? item.left : score === 5 ? item.right : '';
+    return h('label', { class: 'differential-option' }, input, h('span', { class: 'differential-number' }, String(score)), anchor ? h('span', { class: 'visually-hidden' }, `, ${anchor}`) : null);
+  });
+  return h(
+    'fieldset',
+    { class: 'differential' },
+    h('legend', { class: 'visually-hidden' }, `${item.left} or ${item.right}`),
+    h('span', { class: 'differential-anchor left', 'aria-hidden': 'true' }, item.left),
+    h('div', { class: 'differential-options' }, ...options),
+    h('span', { class: 'differential-anchor right', 'aria-hidden': 'true' }, item.right),
+  );
 }
 
 export function commentsScreen(draft: string, onChange: (text: string) => void, onSubmit: () => Promise<void>): HTMLElement {

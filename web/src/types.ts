@@ -15,6 +15,21 @@ export interface LikertItem {
   text: string;
 }
 
+/** One Godspeed semantic differential: score 1 is `left`, score 5 is `right`. */
+export interface GodspeedItem {
+  id: string;
+  series: string;
+  left: string;
+  right: string;
+}
+
+/** A Godspeed series; `prompt` says what its items rate (the robot, or how one felt). */
+export interface GodspeedSeries {
+  id: string;
+  name: string;
+  prompt: string;
+}
+
 export interface Study {
   slug: string;
   title: string;
@@ -23,8 +38,11 @@ export interface Study {
   debrief_text: string;
   caption: boolean;
   objects: StudyObject[];
-  questionnaires: { sam: boolean; likert: boolean; comments: boolean };
+  questionnaires: { sam: boolean; likert: boolean; godspeed: boolean; comments: boolean };
   likert_items: LikertItem[];
+  /** Both empty unless the study asks Godspeed. */
+  godspeed_series: GodspeedSeries[];
+  godspeed_items: GodspeedItem[];
 }
 
 export interface Prompt {
@@ -68,5 +86,6 @@ export type SamAnswers = Record<SamDimension, number>;
 export interface QuestionnaireAnswers {
   sam?: SamAnswers;
   likert?: Record<string, number>;
+  godspeed?: Record<string, number>;
   comments?: string;
 }

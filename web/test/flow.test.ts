@@ -10,8 +10,10 @@ const study: Study = {
   debrief_text: 'd',
   caption: true,
   objects: [{ id: 'cookie', label: 'Cookie', key: '1' }],
-  questionnaires: { sam: true, likert: true, comments: true },
+  questionnaires: { sam: true, likert: true, godspeed: false, comments: true },
   likert_items: [],
+  godspeed_series: [],
+  godspeed_items: [],
 };
 
 function server(overrides: Partial<SessionState> = {}): SessionState {
@@ -49,10 +51,10 @@ describe('screenFor', () => {
   it('resumes the questionnaire at the saved step, skipping disabled ones', () => {
     const q = server({ phase: 'questionnaire', prompt: null });
     expect(screenFor(q, { ...read, questionnaireStep: 'likert' }, fresh)).toBe('likert');
-    const noSam = server({ phase: 'questionnaire', prompt: null, study: { ...study, questionnaires: { sam: false, likert: true, comments: true } } });
+    const noSam = server({ phase: 'questionnaire', prompt: null, study: { ...study, questionnaires: { sam: false, likert: true, godspeed: false, comments: true } } });
     expect(screenFor(noSam, read, fresh)).toBe('likert');
     expect(screenFor(noSam, { ...read, questionnaireStep: 'sam' }, fresh)).toBe('likert');
-    const none = server({ phase: 'questionnaire', prompt: null, study: { ...study, questionnaires: { sam: false, likert: false, comments: false } } });
+    const none = server({ phase: 'questionnaire', prompt: null, study: { ...study, questionnaires: { sam: false, likert: false, godspeed: false, comments: false } } });
     expect(screenFor(none, read, fresh)).toBe('finish');
   });
 
@@ -68,16 +70,41 @@ describe('questionnaire steps', () => {
     expect(nextQuestionnaireStep(study, 'sam')).toBe('likert');
     expect(nextQuestionnaireStep(study, 'likert')).toBe('comments');
     expect(nextQuestionnaireStep(study, 'comments')).toBe('finish');
-    expect(nextQuestionnaireStep({ ...study, questionnaires: { sam: true, likert: true, comments: false } }, 'likert')).toBe('finish');
+    expect(nextQuestionnaireStep({ ...study, questionnaires: { sam: true, likert: true, godspeed: false, comments: false } }, 'likert')).toBe('finish');
   });
 });
 
 describe('parseProgress', () => {
   it('restores saved drafts and tolerates junk', () => {
     const saved = JSON.stringify({ instructionsDone: true, questionnaireStep: 'likert', sam: { valence: 4 }, likert: { appearance: 2 }, comments: 'hi' });
-    expect(parseProgress(saved)).toEqual({ instructionsDone: true, questionnaireStep: 'likert', sam: { valence: 4 }, likert: { appearance: 2 }, comments: 'hi' });
+    expect(parseProgress(saved)).toEqual({ instructionsDone: true, questionnaireStep: 'likert', sam: { valence: 4 }, likert: { appearance: 2 }, godspeed: {}, comments: 'hi' });
     expect(parseProgress('{not json')).toEqual(EMPTY_PROGRESS);
     expect(parseProgress(JSON.stringify({ questionnaireStep: 'nope' })).questionnaireStep).toBeNull();
     expect(parseProgress(null)).toEqual(EMPTY_PROGRESS);
+  });
+
+  it('restores a Godspeed draft and its step', () => {
+    const saved = JSON.stringify({ questionnaireStep: 'godspeed', godspeed: { animacy_1: 5 } });
+    const progress = parseProgress(saved);
+    expect(progress.questionnaireStep).toBe('godspeed');
+    expect(progress.godspeed).toEqual({ animacy_1: 5 });
+    expect(parseProgress(JSON.stringify({ godspeed: 'junk' })).godspeed).toEqual({});
+  });
+});
+
+describe('with Godspeed', () => {
+  const godspeed: Study = { ...study, questionnaires: { sam: true, likert: true, godspeed: true, comments: true } };
+
+  it('comes after the Likert items and before the comments', () => {
+    expect(nextQuestionnaireStep(godspeed, 'likert')).toBe('godspeed');
+    expect(nextQuestionnaireStep(godspeed, 'godspeed')).toBe('comments');
+    expect(nextQuestionnaireStep({ ...godspeed, questionnaires: { sam: false, likert: false, godspeed: true, comments: false } }, null)).toBe('godspeed');
+  });
+
+  it('is resumed at after a reload, and skipped when the study does not ask it', () => {
+    const q = server({ phase: 'questionnaire', prompt: null, study: godspeed });
+    expect(screenFor(q, { ...read, questionnaireStep: 'godspeed' }, fresh)).toBe('godspeed');
+    const without = server({ phase: 'questionnaire', prompt: null });
+    expect(screenFor(without, { ...read, questionnaireStep: 'godspeed' }, fresh)).toBe('sam');
   });
 });

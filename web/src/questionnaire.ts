@@ -1,0 +1,49 @@
+/**
+ * The questionnaire's pure logic: what is still unanswered, how the Godspeed items are
+ * grouped on screen, and the body sent to the server. No DOM here, so it is unit-tested.
+ */
+import type { LocalProgress } from './flow';
+import type { GodspeedItem, QuestionnaireAnswers, SamAnswers, Study } from './types';
+
+/** The ids in `ids` that `draft` has no answer for, in their order. */
+export function unanswered(ids: string[], draft: Partial<Record<string, number>>): string[] {
+  return ids.filter((id) => draft[id] === undefined);
+}
+
+export interface GodspeedGroup {
+  prompt: string;
+  items: GodspeedItem[];
+}
+
+/**
+ * The Godspeed items under one heading per prompt, in the server's order. Series that share
+ * a prompt (all but Perceived safety rate the robot) share one heading; the series' names
+ * are never shown, so participants are not told which construct an item measures.
+ */
+export function godspeedGroups(study: Study): GodspeedGroup[] {
+  const promptOf = new Map(study.godspeed_series.map((s) => [s.id, s.prompt]));
+  const groups: GodspeedGroup[] = [];
+  for (const item of study.godspeed_items) {
+    const prompt = promptOf.get(item.series) ?? '';
+    const last = groups[groups.length - 1];
+    if (last && last.prompt === prompt) last.items.push(item);
+    else groups.push({ prompt, items: [item] });
+  }
+  return groups;
+}
+
+/** The body of POST /api/session/questionnaire: exactly the sections the study asks. */
+export function questionnaireAnswers(study: Study, local: LocalProgress): QuestionnaireAnswers {
+  const q = study.questionnaires;
+  const answers: QuestionnaireAnswers = {};
+  if (q.sam) answers.sam = local.sam as SamAnswers;
+  if (q.likert) answers.likert = local.likert;
+  if (q.godspeed) answers.godspeed = pick(local.godspeed, study.godspeed_items.map((item) => item.id));
+  if (q.comments) answers.comments = local.comments;
+  return answers;
+}
+
+/** Only the study's own items: a stray key in a saved draft would get the whole answer refused. */
+function pick(draft: Record<string, number>, ids: string[]): Record<string, number> {
+  return Object.fromEntries(ids.filter((id) => draft[id] !== undefined).map((id) => [id, draft[id]]));
+}
