@@ -37,7 +37,8 @@ def register(subparsers) -> None:
 def add_execution_options(parser) -> None:
     """``--workers`` and ``--dask``, shared by simulate and power (babblelab.simulate.parallel)."""
     parser.add_argument("--workers", type=int,
-                        help="local worker processes (default: every core this process may use; 1 = in this process)")
+                        help="local worker processes (default: every core this process may use, or 1 for a run "
+                             "shorter than starting workers takes; 1 = in this process)")
     parser.add_argument("--dask", metavar="ADDRESS",
                         help="run the chunks on a Dask cluster, e.g. tcp://scheduler:8786 (instead of local processes)")
 
@@ -84,11 +85,14 @@ def progress_bar(total: int, enabled: bool, unit: str = "session", desc: str = "
 
 def run(args) -> int:
     from babblelab.simulate.parallel import workers_option
-    from babblelab.simulate.run import plot_mar, records, resolve_conditions, simulate, summary
+    from babblelab.simulate.run import plot_mar, records, resolve_conditions, simulate, summary, workers_worth_starting
 
-    workers = workers_option(args.workers)
     study = load_config(args)
     conditions = resolve_conditions(study, args.condition)
+    if args.workers is None and args.dask is None:
+        workers = workers_worth_starting(study, conditions, args.sessions, args.perception or study.perception.kind)
+    else:
+        workers = workers_option(args.workers)
     update, close = progress_bar(args.sessions * len(conditions), not args.no_progress)
     try:
         result = simulate(study, args.caregiver, conditions, args.sessions, args.seed, args.perception,

@@ -80,6 +80,22 @@ def plan_chunks(conditions: list[str], sessions: int, capacity: int = 1, chunk: 
             for k, name in enumerate(conditions) for low, high in zip(bounds, bounds[1:])]
 
 
+# Worker processes take about half a second to start and to send their results back
+# (bench/simulate.py), so a run that one core finishes in about a second stays in this process.
+# Rough costs per simulated iteration on one core: symbolic 0.5 µs, SIFT about 10 ms (bench/).
+SECONDS_PER_ITERATION = {"symbolic": 0.5e-6, "sift": 10e-3}
+WORTH_STARTING_WORKERS_S = 1.0
+
+
+def workers_worth_starting(study, conditions: list[str], sessions: int, perception: str) -> int:
+    """The default ``--workers``: every core, unless the whole run is short enough for one."""
+    from babblelab.simulate.parallel import default_workers
+
+    iterations = len(conditions) * sessions * study.end.max_iterations  # an upper bound
+    one_core_s = iterations * SECONDS_PER_ITERATION.get(perception, SECONDS_PER_ITERATION["sift"])
+    return default_workers() if one_core_s > WORTH_STARTING_WORKERS_S else 1
+
+
 def simulate_chunk(spec: SimulationSpec, chunk: SessionChunk):
     """One batch of sessions; runs wherever ``Workers`` sends it, so it loads what it needs itself."""
     from babblelab.simulate.batch import run_batch
