@@ -109,3 +109,14 @@ def test_workers_below_one_is_an_error(capsys):
     assert main(["simulate", "--sessions", "5", "--workers", "0", "--no-progress"]) == 2
     err = capsys.readouterr().err.strip()
     assert err == "babblelab: error: --workers must be at least 1"
+
+
+def test_by_default_only_a_long_run_starts_workers():
+    from babblelab.simulate.parallel import default_workers
+    from babblelab.simulate.run import workers_worth_starting
+    from babblelab.study import default_study
+
+    study = default_study()
+    assert workers_worth_starting(study, ["dot", "nondot"], 100, "symbolic") == 1
+    assert workers_worth_starting(study, ["dot", "nondot"], 100, "sift") == default_workers()
+    assert workers_worth_starting(study, ["dot", "nondot"], 1_000_000, "symbolic") == default_workers()
