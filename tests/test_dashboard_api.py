@@ -115,6 +115,22 @@ def test_views_follow_the_session_and_plots_count_only_finished_sessions(client)
     assert [(s["slug"], s["sessions"], s["finished"], s["running"]) for s in studies] == [("srv", 1, 1, 0)]
 
 
+def test_a_watched_session_is_caught_up_to_the_same_view_as_a_fresh_replay(db_url, tmp_path):
+    create_study(db_url)
+    create_admin(db_url)
+    with app_client(db_url, tmp_path / "audio") as watcher, app_client(db_url, tmp_path / "audio") as fresh:
+        token, session_id = participant(watcher)
+        route = f"/api/admin/dashboard/sessions/{session_id}/live"
+        watched = bearer(login(watcher))
+        watcher.get(route, headers=watched)
+        for right in (True, False, True, True):
+            give(watcher, token, session_id, right=right)
+            caught_up = watcher.get(route, headers=watched).json()  # folds in only the new events
+        replayed = fresh.get(route, headers=bearer(login(fresh))).json()  # another process: from the start
+    assert caught_up["iteration"] == 4
+    assert caught_up == replayed
+
+
 def test_bad_dashboard_requests_get_clear_4xx(client):
     admin = bearer(login(client))
     assert client.get("/api/admin/dashboard/sessions/S-nope/live", headers=admin).status_code == 404

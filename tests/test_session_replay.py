@@ -71,6 +71,38 @@ def test_a_tampered_log_is_refused():
         Session.replay(study, stored)
 
 
+def test_a_replayed_session_catches_up_with_a_growing_log():
+    study = default_study()
+    live = Session.start(study, "nondot", seed=9, session_index=0)
+    live.consent()
+    replayed = Session.replay(study, [e.to_dict() for e in live.events])
+    while not live.ended:
+        before = len(live.events)
+        live.give(("cookie", "drink", "teddy")[before % 3], live.prompt.iteration)
+        replayed.catch_up([e.to_dict() for e in live.events[before:]])  # only what is new
+        assert replayed.robot_digest() == live.robot_digest()
+        assert replayed.prompt == live.prompt
+    assert replayed.events == live.events and replayed.ended
+    replayed.catch_up([e.to_dict() for e in live.events])  # the whole log again: verified, nothing applied twice
+    assert replayed.events == live.events
+
+
+def test_catching_up_refuses_a_gap_or_a_different_history():
+    study = default_study()
+    live = Session.start(study, "dot", seed=4, session_index=2)
+    replayed = Session.replay(study, [e.to_dict() for e in live.events])
+    known = len(live.events)
+    live.give("cookie")
+    live.give("drink")
+    stored = [e.to_dict() for e in live.events]
+    with pytest.raises(ReplayError, match="without a gap"):
+        replayed.catch_up(stored[known + 1:])
+    outcome = next(e for e in stored[known:] if e["type"] == "outcome")
+    outcome["data"]["reward"] = -outcome["data"]["reward"]
+    with pytest.raises(ReplayError, match="differs on replay"):
+        Session.replay(study, stored[:known]).catch_up(stored[known:])
+
+
 def test_bad_gives_change_nothing():
     study = default_study()
     session = Session.start(study, "nondot", seed=1, session_index=0)

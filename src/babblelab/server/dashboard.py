@@ -35,7 +35,7 @@ from sqlalchemy.orm import Session as DBSession
 
 from babblelab.errors import UserError
 from babblelab.server.admin import ADMIN_ERRORS, require_admin
-from babblelab.server.live import ApiError, LiveService
+from babblelab.server.live import ApiError, LiveService, SessionCache
 from babblelab.session import Event, Session
 from babblelab.store import repo
 from babblelab.store.models import EventRow, SessionRow, StudyRow
@@ -49,6 +49,7 @@ RECHECK_LOGIN_SECONDS = 5.0
 # than one already seen; re-reading this many ids back catches such late commits.
 LOOKBACK_IDS = 1000
 LAST_EXPRESSIONS = 8
+REPLAYS_KEPT = 64  # replayed robots the live view keeps to catch up (the sessions being watched)
 MAX_CHANGES = 200  # per message; more means "many", and the page refetches its whole view anyway
 
 
@@ -57,6 +58,7 @@ def router(service: LiveService) -> APIRouter:
     api = APIRouter(prefix="/api/admin/dashboard", tags=["dashboard"], responses=ADMIN_ERRORS)
     admin = require_admin(service)
     cache = ResultCache()
+    replays = SessionCache(capacity=REPLAYS_KEPT)
 
     @api.get("/studies")
     def studies(_: str = Depends(admin)) -> list[dict[str, Any]]:
@@ -71,7 +73,7 @@ def router(service: LiveService) -> APIRouter:
     @api.get("/sessions/{session_id}/live")
     def live(session_id: str, _: str = Depends(admin)) -> dict[str, Any]:
         """A session's robot as replayed from its events: levels, Q per need, MAR, expressions, prompt."""
-        return live_view(service, cache, session_id)
+        return live_view(service, cache, replays, session_id)
 
     @api.get("/studies/{slug}/plots")
     def plots(slug: str, include_pilot: bool = Query(False), _: str = Depends(admin)) -> dict[str, Any]:
@@ -157,7 +159,9 @@ def session_list(db: DBSession, study_row: StudyRow) -> dict[str, Any]:
 
 # Live session view -----------------------------------------------------------------------------
 
-def live_view(service: LiveService, cache: "ResultCache", session_id: str) -> dict[str, Any]:
+def live_view(service: LiveService, cache: "ResultCache", replays: SessionCache, session_id: str) -> dict[str, Any]:
+    """The session's robot, replayed once and then caught up with each change (a SIFT session's
+    replay from the start costs its whole perception again)."""
     with service.read() as db, db.begin():
         row = repo.session_by_id(db, session_id)
         if row is None:
@@ -168,13 +172,19 @@ def live_view(service: LiveService, cache: "ResultCache", session_id: str) -> di
             return hit
         study_row = repo.study_by_id(db, row.study_id)
         study = service.study_of(study_row)
-        events = repo.events_of(db, row.id)
-        images = repo.images_for(db, events)
+        replayed = replays.take(session_id)  # taken, so two requests never fold into one object
+        rows = repo.events_of(db, row.id, after_seq=len(replayed.events) - 1 if replayed else -1)
+        images = repo.images_for(db, rows)
         summary = {"session_id": row.id, "participant": row.participant_id, "condition": row.condition,
                    "pilot": row.pilot, "status": row.status, "study": study_row.slug}
-    replayed = Session.replay(study, [Event(e.seq, e.type, e.data) for e in events], images=images)
-    view = {**summary, **robot_view(replayed, [Event(e.seq, e.type, e.data) for e in events]),
-            "last_event_id": int(newest)}
+    events = [Event(e.seq, e.type, e.data) for e in rows]
+    if replayed is None:
+        replayed = Session.replay(study, events, images=images)
+    else:
+        replayed.catch_up(events, images)
+    getattr(replayed, "images", {}).clear()  # perceived already; later events bring their own
+    view = {**summary, **robot_view(replayed, replayed.events), "last_event_id": int(newest)}
+    replays.put(session_id, replayed)
     cache.put(("live", session_id, newest), view)
     return view
 

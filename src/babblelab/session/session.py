@@ -201,16 +201,28 @@ class Session:
     @classmethod
     def replay(cls, study, events, images: Mapping[str, bytes] | None = None) -> "Session":
         """Rebuild a session from its stored events, verifying every derived event."""
-        recorded = [e if isinstance(e, Event) else Event.from_dict(e) for e in events]
+        recorded = _as_events(events)
         if not recorded or recorded[0].type != "session_started":
             raise ReplayError("a session log must begin with session_started")
         start = recorded[0].data
         session = cls(study, start["condition"], start["seed"], start["session_index"], start["perception"])
         session._begin()
-        for event in recorded[1:]:
-            session._apply_input(event, images or {})
-        session._check_same(recorded)
+        session.catch_up(recorded, images)
         return session
+
+    def catch_up(self, events, images: Mapping[str, bytes] | None = None) -> None:
+        """Fold stored events into this session: those it already has are verified, the inputs
+        among the others applied, and every event they derive verified against the log. So a
+        replayed session can follow a growing log without replaying it from the start."""
+        recorded = _as_events(events)
+        known = len(self.events)
+        seqs = [e.seq for e in recorded]
+        if seqs and (seqs != list(range(seqs[0], seqs[0] + len(seqs))) or seqs[0] > known):
+            raise ReplayError(f"the log must continue this session's {known} events without a gap")
+        for event in recorded:
+            if event.seq >= known:
+                self._apply_input(event, images or {})
+        self._check_same(recorded)
 
     def _apply_input(self, event: Event, images: Mapping[str, bytes]) -> None:
         if event.type == "object_given":
@@ -235,12 +247,13 @@ class Session:
             raise ReplayError(f"replay produced {len(self.events)} events before event {upto}")
 
     def _check_same(self, recorded: list[Event]) -> None:
-        for mine, theirs in zip(self.events, recorded):
-            if (mine.seq, mine.type, mine.data) != (theirs.seq, theirs.type, theirs.data):
+        for theirs in recorded:
+            mine = self.events[theirs.seq] if 0 <= theirs.seq < len(self.events) else None
+            if mine is None or (mine.type, mine.data) != (theirs.type, theirs.data):
                 raise ReplayError(f"event {theirs.seq} ({theirs.type}) differs on replay: "
-                                  f"stored {theirs.data}, replayed {mine.data}")
-        if len(self.events) != len(recorded):
-            raise ReplayError(f"replay produced {len(self.events)} events, the log has {len(recorded)}")
+                                  f"stored {theirs.data}, replayed {None if mine is None else mine.data}")
+        if recorded and len(self.events) != recorded[-1].seq + 1:
+            raise ReplayError(f"replay produced {len(self.events)} events, the log has {recorded[-1].seq + 1}")
 
     # Inspection -----------------------------------------------------------------------------
     def robot_digest(self) -> str:
@@ -265,6 +278,10 @@ SAM_DIMENSIONS = ("valence", "arousal", "dominance")
 # Kept in the event only when answered: logs from before Godspeed have no such key, and a
 # replay must rebuild every stored event exactly.
 _SECTIONS_KEPT_ONLY_WHEN_ANSWERED = ("godspeed",)
+
+
+def _as_events(events) -> list[Event]:
+    return [e if isinstance(e, Event) else Event.from_dict(e) for e in events]
 
 
 def _questionnaire_items() -> dict[str, tuple[str, ...]]:

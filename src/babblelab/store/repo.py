@@ -210,8 +210,10 @@ def last_seq(db: DBSession, session_id: str) -> int:
     return -1 if value is None else int(value)
 
 
-def events_of(db: DBSession, session_id: str) -> list[EventRow]:
-    return list(db.scalars(select(EventRow).where(EventRow.session_id == session_id).order_by(EventRow.seq)))
+def events_of(db: DBSession, session_id: str, after_seq: int = -1) -> list[EventRow]:
+    """A session's stored events in order; only those after ``after_seq`` when given."""
+    query = select(EventRow).where(EventRow.session_id == session_id, EventRow.seq > after_seq)
+    return list(db.scalars(query.order_by(EventRow.seq)))
 
 
 def append_events(db: DBSession, session_id: str, events: Iterable[Any], at: datetime | None = None) -> None:
