@@ -16,6 +16,8 @@ from fastapi.testclient import TestClient
 from babblelab.server.app import create_app
 from babblelab.store.export import export_study
 from babblelab.store import open_store
+from babblelab.session import Event, Session
+from babblelab.study import parse_study
 from server_helpers import (  # noqa: F401  (db_url is a fixture)
     app_client, bearer, create_study, db_url, right_object, stored_events, study_toml, wrong_object,
 )
@@ -159,8 +161,14 @@ def test_two_processes_sharing_the_database_never_serve_a_stale_session(client, 
         assert second.get("/api/session", headers=headers).json()["iteration"] == 4
         assert one["next"]["iteration"] == 2 and two["next"]["iteration"] == 3
     other.state.engine.dispose()
-    seqs = [seq for seq, _, _ in stored_events(client.db_url, session_id)]
-    assert seqs == list(range(len(seqs)))
+    stored = stored_events(client.db_url, session_id)
+    assert [seq for seq, _, _ in stored] == list(range(len(stored)))
+    # The first server caught its cached robot up with the other's events instead of replaying:
+    # it holds exactly the robot a replay of the whole log builds.
+    caught_up = client.app.state.service.cache.take(session_id)
+    replayed = Session.replay(parse_study(study_toml()), [Event(seq, kind, data) for seq, kind, data in stored])
+    assert caught_up is not None and caught_up.events == replayed.events
+    assert caught_up.robot_digest() == replayed.robot_digest()
 
 
 def test_a_reload_gets_the_same_prompt_with_the_same_robot(client):
@@ -319,7 +327,6 @@ def test_a_session_row_without_events_starts_lazily_like_a_fresh_robot(client):
     from babblelab.session import Session
     from babblelab.store import repo
     from babblelab.store.db import session_factory
-    from babblelab.study import parse_study
 
     engine = open_store(client.db_url)
     with session_factory(engine)() as db, db.begin():

@@ -307,15 +307,18 @@ class LiveService:
             row, last_seq = found
             study = self._study_by_id(db, row.study_id)
             engine = self.cache.take(row.id)
+            if engine is not None and len(engine.events) > last_seq + 1:
+                engine = None  # ahead of the log cannot happen (a failed write drops it); never trust it
+            known = len(engine.events) - 1 if engine is not None else -1
             log_rows, images = None, None
-            if engine is None or len(engine.events) != last_seq + 1:
-                engine = None
-                if last_seq >= 0:
-                    log_rows = repo.events_of(db, row.id)
-                    images = repo.images_for(db, log_rows)
-        # Rebuilding the robot (a replay, or a start) is CPU work: done with the connection returned.
+            if last_seq > known:  # only what another process (or a lost reply) added since
+                log_rows = repo.events_of(db, row.id, after_seq=known)
+                images = repo.images_for(db, log_rows)
+        # Rebuilding the robot (a replay, a catch-up or a start) is CPU work: done with the connection returned.
         if engine is None:
             engine = self._rebuild(row, study, log_rows, images)
+        elif log_rows:
+            engine.catch_up([Event(seq=e.seq, type=e.type, data=e.data) for e in log_rows], images)
         ctx = Context(row, study, engine)
         try:
             result = op(ctx)
