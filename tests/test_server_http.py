@@ -324,7 +324,6 @@ def test_word_audio_is_spoken_and_cached(client, tmp_path):
 
 def test_a_session_row_without_events_starts_lazily_like_a_fresh_robot(client):
     """A crash between the join's two transactions leaves a row with no events: it must start cleanly."""
-    from babblelab.session import Session
     from babblelab.store import repo
     from babblelab.store.db import session_factory
 
