@@ -2,6 +2,7 @@
 
 import dataclasses
 import math
+import statistics
 
 import numpy as np
 import pytest
@@ -273,3 +274,60 @@ def test_constant_groups_have_exactly_zero_variance():
     result = welch_t([0.8] * 20, [0.6] * 20)
     assert math.isnan(result.statistic) and math.isnan(result.p_value)
     assert any("zero variance" in w for w in result.warnings)
+
+
+# --------------------------------------------------------------------------- Cronbach's alpha
+ALPHA_BY_HAND = [[1, 2, 2], [2, 2, 3], [3, 4, 3], [4, 4, 5]]
+# By hand: item variances 5/3, 4/3, 4.75/3 (sum 13.75/3); totals 5, 7, 10, 13 have variance
+# 36.75/3; alpha = 3/2 · (1 − 13.75/36.75) = 46/49.
+
+
+def test_cronbach_alpha_matches_the_hand_computed_value():
+    result = stats.cronbach_alpha(ALPHA_BY_HAND)
+    assert close(result.alpha, 46 / 49)
+    assert (result.n, result.n_items) == (4, 3)
+    assert any("only 4 respondents" in note for note in result.warnings)
+
+
+def test_cronbach_alpha_matches_the_textbook_formula_from_variances():
+    # pingouin is not installed here; the reference is Cronbach (1951) written out with the
+    # statistics module: k/(k−1) · (1 − Σ item variances / variance of the totals).
+    rng = np.random.default_rng(12)
+    table = np.clip(np.round(rng.normal(3, 1, (40, 1)) + rng.normal(0, 0.7, (40, 5))), 1, 5)
+    k = table.shape[1]
+    item_variances = sum(statistics.variance(table[:, j]) for j in range(k))
+    total_variance = statistics.variance(table.sum(axis=1))
+    result = stats.cronbach_alpha(table)
+    assert close(result.alpha, k / (k - 1) * (1 - item_variances / total_variance))
+    assert result.warnings == ()
+
+
+def test_cronbach_alpha_interval_solves_feldts_f_equation():
+    # Feldt (1965): (1 − alpha) / (1 − rho) follows F(n − 1, (n − 1)(k − 1)).
+    result = stats.cronbach_alpha(ALPHA_BY_HAND)
+    low, high = result.ci95
+    for bound, level in ((low, 0.975), (high, 0.025)):
+        assert close(float(sps.f.cdf((1 - bound) / (1 - result.alpha), 3, 6)), level)
+    assert low < result.alpha < high
+
+
+@pytest.mark.parametrize("table,fragment", [
+    ([[1], [2], [3]], "1 item(s)"),
+    ([[1, 2, 3]], "1 respondent(s)"),
+    ([[1, 3], [2, 2], [3, 1]], "same total score"),
+])
+def test_cronbach_alpha_is_nan_with_a_reason_where_undefined(table, fragment):
+    result = stats.cronbach_alpha(table)
+    assert math.isnan(result.alpha) and all(math.isnan(v) for v in result.ci95)
+    assert any(fragment in note for note in result.warnings)
+
+
+def test_negative_cronbach_alpha_is_kept_and_flagged():
+    result = stats.cronbach_alpha([[1, 5], [2, 3], [3, 4], [4, 1]])
+    assert result.alpha < 0
+    assert any("negative" in note for note in result.warnings)
+
+
+def test_cronbach_alpha_refuses_missing_answers():
+    with pytest.raises(ValueError, match="missing answers"):
+        stats.cronbach_alpha([[1, 2], [math.nan, 3]])

@@ -211,12 +211,14 @@ def _typed(table: pd.DataFrame, name: str) -> pd.DataFrame:
 
 def _numbers(column: pd.Series, name: str, label: str) -> pd.Series:
     text = column.str.strip()
-    values = pd.to_numeric(text.where(text != ""), errors="coerce")
-    bad = values.isna() & (text != "")
+    cells = text.where(text != "")
+    bad = pd.to_numeric(cells, errors="coerce").isna() & (text != "")
     if bad.any():
         row = int(bad.idxmax())
         raise UserError(f"{name}, column {label}, row {row + 2}: {text[row]!r} is not a number")
-    return values.astype(float)
+    # Parsed by float(), not pd.to_numeric: its fast parser can be one ulp off (2.3333333333333335
+    # → 2.333333333333333), so exported values would not read back exactly and bootstrap ties shift.
+    return cells.astype(float)
 
 
 def _flags(column: pd.Series, name: str, label: str) -> pd.Series:

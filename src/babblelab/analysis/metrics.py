@@ -12,7 +12,10 @@ import numpy as np
 import pandas as pd
 
 from babblelab.analysis.load import LIKERT_ITEMS, SAM_DIMENSIONS
+from babblelab.analysis.stats import CronbachAlpha, cronbach_alpha
 from babblelab.errors import UserError
+from babblelab.export import GODSPEED_COLUMNS
+from babblelab.study.godspeed import GODSPEED_SERIES, series_items
 
 MAR_WINDOW = 5
 CONVERGENCE_LEVEL = 0.9
@@ -107,6 +110,40 @@ def sam_summary(questionnaires: pd.DataFrame, sessions: pd.DataFrame) -> dict[st
     """Fig. 4: SAM means and standard errors per dimension, per condition and pooled."""
     columns = [f"sam_{dimension}" for dimension in SAM_DIMENSIONS]
     return grouped_items(questionnaires, sessions, columns, name_of=lambda c: c.removeprefix("sam_"))
+
+
+GODSPEED_SCORES = {series.id: f"godspeed_{series.id}" for series in GODSPEED_SERIES}
+"""Each Godspeed series' score column in questionnaires.csv (the mean of its items, as exported)."""
+
+
+def godspeed_answered(questionnaires: pd.DataFrame) -> bool:
+    """Whether any row holds a Godspeed answer; exports made before Godspeed hold none."""
+    return bool(questionnaires[list(GODSPEED_COLUMNS)].notna().to_numpy().any())
+
+
+def godspeed_summary(questionnaires: pd.DataFrame, sessions: pd.DataFrame) -> dict[str, dict[str, Summary]]:
+    """Each Godspeed series' score: n, mean, SD (and SE) per condition and pooled."""
+    return grouped_items(questionnaires, sessions, GODSPEED_SCORES.values(),
+                         name_of=lambda c: c.removeprefix("godspeed_"))
+
+
+@dataclass(frozen=True)
+class SeriesReliability:
+    alpha: CronbachAlpha
+    incomplete: int  # respondents who answered some but not all of the series' items (left out)
+
+
+def godspeed_reliability(questionnaires: pd.DataFrame) -> dict[str, SeriesReliability]:
+    """Cronbach's alpha of each Godspeed series over the respondents who answered all its items."""
+    reliability = {}
+    for series in GODSPEED_SERIES:
+        answers = questionnaires[[f"godspeed_{item}" for item in series_items(series.id)]]
+        answered = answers.notna()
+        complete = answered.all(axis=1)
+        # A row with no item answered did not get Godspeed; only partial rows are incomplete.
+        incomplete = int((answered.any(axis=1) & ~complete).sum())
+        reliability[series.id] = SeriesReliability(cronbach_alpha(answers[complete].to_numpy(float)), incomplete)
+    return reliability
 
 
 def convergence_durations(sessions: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:

@@ -20,8 +20,9 @@ import pandas as pd
 
 from babblelab.analysis import figures, metrics
 from babblelab.analysis.load import LIKERT_ITEMS, SAM_DIMENSIONS, StudyData, load_source, select_sessions
-from babblelab.analysis.stats import DEFAULT_RESAMPLES, GroupComparison, compare_groups
+from babblelab.analysis.stats import ALPHA_CI_METHOD, DEFAULT_RESAMPLES, GroupComparison, compare_groups
 from babblelab.analysis.survival import KaplanMeier, LogRank, kaplan_meier, logrank
+from babblelab.study.godspeed import GODSPEED_SERIES, series_items
 
 SCHEMA = "babblelab.analysis/1"
 OUTCOMES = ("mean_reward", "terminal_accuracy", "human_accuracy")
@@ -34,6 +35,13 @@ LIKERT_QUESTIONS = {  # the paper's Table 1 items (1: negative, 5: positive)
     "likert_response_unwanted": "The robot's response when given an object it did not want",
     "likert_appearance": "Impression of the robot's appearance",
 }
+GODSPEED_SCORING_NOTE = (
+    "No Godspeed item is reverse-scored in the export (docs/contracts.md): every item runs from its "
+    "left anchor (1) to its right anchor (5) as published. In Perceived safety, 5 means relaxed and calm "
+    "on the first two items but surprised on the third (Quiescent–Surprised), so that series' alpha is "
+    "computed on the items as exported and may be low or negative; to reverse-code perceived_safety_3 "
+    "(6 − score), recompute from the item columns."
+)
 
 
 # --------------------------------------------------------------------------- the public entry point
@@ -90,6 +98,8 @@ def compute_stats(data: StudyData, *, seed: int, n_resamples: int, include_pilot
             policy: _policy_block(sessions[sessions["policy"] == policy], seed, n_resamples, warnings, policy)
             for policy in policies
         }
+    if metrics.godspeed_answered(data.questionnaires):  # a study without Godspeed shows nothing of it
+        result["godspeed"] = godspeed(data, seed, n_resamples, warnings)
     result["warnings"] = list(dict.fromkeys(warnings))  # by_condition and by_feedback often coincide
     return _plain(result)
 
@@ -133,18 +143,25 @@ def _policy_block(sessions, seed, n_resamples, warnings, policy) -> dict:
 
 def compare_outcomes(sessions: pd.DataFrame, seed: int, n_resamples: int, warnings: list[str]) -> dict:
     """DOT vs non-DOT on each per-session outcome, every test (keys: OUTCOMES × TESTS)."""
+    return compare_by_feedback(sessions, {outcome: outcome for outcome in OUTCOMES}, seed, n_resamples, warnings)
+
+
+def compare_by_feedback(table: pd.DataFrame, columns: dict[str, str], seed: int, n_resamples: int,
+                        warnings: list[str]) -> dict:
+    """DOT vs non-DOT on each column of a one-row-per-session table, every test:
+    {key: {descriptives, welch_t, mann_whitney, bootstrap_diff}} for ``columns`` = {key: column}."""
     block = {}
-    for outcome in OUTCOMES:
+    for key, name in columns.items():
         groups = {}
         for group in metrics.FEEDBACK_GROUPS:
-            column = sessions.loc[sessions["feedback"] == group, outcome]
+            column = table.loc[table["feedback"] == group, name]
             if column.isna().any():
-                warnings.append(f"{outcome}: {int(column.isna().sum())} {group} session(s) have no value and are left out")
+                warnings.append(f"{name}: {int(column.isna().sum())} {group} session(s) have no value and are left out")
             groups[group] = column.dropna().to_numpy(float)
         tests = compare_groups(groups[DOT], groups[NONDOT], seed=seed, labels=(DOT, NONDOT), n_resamples=n_resamples)
-        block[outcome] = {
+        block[key] = {
             "descriptives": {g: asdict(metrics.summarise(v)) for g, v in groups.items()},
-            **{name: _comparison(test) for name, test in tests.items()},
+            **{test_name: _comparison(test) for test_name, test in tests.items()},
         }
     return block
 
@@ -216,11 +233,41 @@ def _logrank_dict(test: LogRank) -> dict:
     }
 
 
+def _with_se(groups: dict[str, dict[str, metrics.Summary]]) -> dict:
+    """{group: {key: {n, mean, sd, se}}} from grouped summaries."""
+    return {g: {key: {**asdict(s), "se": s.se} for key, s in summaries.items()} for g, summaries in groups.items()}
+
+
 def _fig4(data: StudyData) -> dict:
-    sam = metrics.sam_summary(data.questionnaires, data.sessions)
     return {
         "dimensions": list(SAM_DIMENSIONS),
-        "groups": {g: {d: {**asdict(s), "se": s.se} for d, s in dims.items()} for g, dims in sam.items()},
+        "groups": _with_se(metrics.sam_summary(data.questionnaires, data.sessions)),
+    }
+
+
+def godspeed(data: StudyData, seed: int, n_resamples: int, warnings: list[str]) -> dict:
+    """Godspeed series scores per condition and pooled, DOT vs non-DOT on each score (the same
+    tests as the outcomes), and each series' Cronbach's alpha over all analysed sessions."""
+    answers = data.questionnaires
+    return {
+        "series": [series.id for series in GODSPEED_SERIES],
+        "names": {series.id: series.name for series in GODSPEED_SERIES},
+        "items": {series.id: list(series_items(series.id)) for series in GODSPEED_SERIES},
+        "groups": _with_se(metrics.godspeed_summary(answers, data.sessions)),
+        "between_conditions": compare_by_feedback(answers, metrics.GODSPEED_SCORES, seed, n_resamples, warnings),
+        "reliability": {series: _reliability_dict(r) for series, r in metrics.godspeed_reliability(answers).items()},
+        "scoring_note": GODSPEED_SCORING_NOTE,
+    }
+
+
+def _reliability_dict(reliability: metrics.SeriesReliability) -> dict:
+    alpha = reliability.alpha
+    notes = list(alpha.warnings)
+    if reliability.incomplete:
+        notes.append(f"{reliability.incomplete} respondent(s) who left an item of this series empty are left out")
+    return {
+        "cronbach_alpha": alpha.alpha, "ci95": list(alpha.ci95), "ci95_method": ALPHA_CI_METHOD,
+        "n": alpha.n, "n_items": alpha.n_items, "warnings": notes,
     }
 
 
@@ -281,6 +328,24 @@ def _scopes(result: dict):
         yield f"policy={policy}", block
 
 
+def _comparisons(result: dict):
+    """(scope, outcome, test name, test) of every DOT vs non-DOT test in the result: the
+    outcomes in each scope, then the Godspeed series scores (outcome ``godspeed_<series>``)."""
+    for scope, block in _scopes(result):
+        for outcome in OUTCOMES:
+            for name in TESTS:
+                yield scope, outcome, name, block["outcomes"][outcome][name]
+    for series, tests in result.get("godspeed", {}).get("between_conditions", {}).items():
+        for name in TESTS:
+            yield "all", metrics.GODSPEED_SCORES[series], name, tests[name]
+
+
+def _summary_rows(groups: dict, keys: list[str]) -> list[list]:
+    """[key, group, n, mean, sd, se] rows of a {group: {key: summary}} block."""
+    return [[key, group, s["n"], s["mean"], s["sd"], s["se"]] for key in keys
+            for group, summaries in groups.items() for s in [summaries[key]]]
+
+
 def write_tables(result: dict, folder: Path) -> None:
     table1 = result["table1"]
     _write_csv(folder / "table1_likert.csv", ["item", "question", "group", "n", "mean", "sd", "mean_sd"], [
@@ -288,19 +353,21 @@ def write_tables(result: dict, folder: Path) -> None:
         for item in table1["items"] for group, items in table1["groups"].items() for s in [items[item]]
     ])
     fig4 = result["fig4"]
-    _write_csv(folder / "sam.csv", ["dimension", "group", "n", "mean", "sd", "se"], [
-        [d, group, s["n"], s["mean"], s["sd"], s["se"]]
-        for d in fig4["dimensions"] for group, dims in fig4["groups"].items() for s in [dims[d]]
-    ])
+    _write_csv(folder / "sam.csv", ["dimension", "group", "n", "mean", "sd", "se"],
+               _summary_rows(fig4["groups"], fig4["dimensions"]))
     _write_csv(folder / "between_conditions.csv", [
         "scope", "outcome", "test", "statistic", "p_value", "effect_size_name", "effect_size",
         "ci95_low", "ci95_high", "n_dot", "n_nondot", "warnings",
     ], [
         [scope, outcome, name, t["statistic"], t["p_value"], t["effect_size_name"], t["effect_size"],
          t["ci95"][0], t["ci95"][1], t["n"][DOT], t["n"][NONDOT], "; ".join(t["warnings"])]
-        for scope, block in _scopes(result) for outcome in OUTCOMES
-        for name in TESTS for t in [block["outcomes"][outcome][name]]
+        for scope, outcome, name, t in _comparisons(result)
     ])
+    if "godspeed" in result:
+        _write_godspeed_tables(result["godspeed"], folder)
+    else:  # a reused --out folder must not keep an earlier run's Godspeed tables
+        for name in GODSPEED_TABLES:
+            (folder / name).unlink(missing_ok=True)
     _write_csv(folder / "convergence.csv", [
         "scope", "grouping", "group", "n", "n_events", "n_censored", "median", "median_ci95_low", "median_ci95_high",
     ], [
@@ -317,6 +384,23 @@ def write_tables(result: dict, folder: Path) -> None:
     _write_csv(folder / "fig3_mar.csv", ["condition", "iteration", "mean", "sd", "n_running"], [
         [condition, *row] for condition, c in result["fig3"].items()
         for row in zip(c["iteration"], c["mean"], c["sd"], c["n_running"])
+    ])
+
+
+GODSPEED_TABLES = ("godspeed.csv", "godspeed_reliability.csv")
+
+
+def _write_godspeed_tables(block: dict, folder: Path) -> None:
+    """godspeed.csv (series scores per group) and godspeed_reliability.csv (alpha per series);
+    the DOT vs non-DOT tests are rows of between_conditions.csv."""
+    scores, reliability = GODSPEED_TABLES
+    _write_csv(folder / scores, ["series", "group", "n", "mean", "sd", "se"],
+               _summary_rows(block["groups"], block["series"]))
+    _write_csv(folder / reliability, [
+        "series", "n_items", "n", "cronbach_alpha", "ci95_low", "ci95_high", "ci95_method", "warnings",
+    ], [
+        [series, r["n_items"], r["n"], r["cronbach_alpha"], *r["ci95"], r["ci95_method"], "; ".join(r["warnings"])]
+        for series, r in block["reliability"].items()
     ])
 
 
@@ -338,19 +422,20 @@ def _p(value) -> str:
     return "< 0.001" if value < 0.001 else f"{value:.3f}"
 
 
-def _tests_html(block: dict) -> str:
+def _tests_html(comparisons: dict, label: str = "outcome") -> str:
+    """One row per compared quantity and test: {quantity: {descriptives, TESTS…}}."""
     rows = []
-    for outcome in OUTCOMES:
-        d = block["outcomes"][outcome]["descriptives"]
+    for outcome, tests in comparisons.items():
+        d = tests["descriptives"]
         for name in TESTS:
-            t = block["outcomes"][outcome][name]
+            t = tests[name]
             rows.append([
                 outcome, name, f"{fmt(d[DOT]['mean'])} ({fmt(d[DOT]['sd'])}), n={d[DOT]['n']}",
                 f"{fmt(d[NONDOT]['mean'])} ({fmt(d[NONDOT]['sd'])}), n={d[NONDOT]['n']}",
                 fmt(t["statistic"], 3), _p(t["p_value"]), f"{t['effect_size_name']} = {fmt(t['effect_size'], 3)}",
                 f"[{fmt(t['ci95'][0], 3)}, {fmt(t['ci95'][1], 3)}]",
             ])
-    return _table(["outcome", "test", "DOT mean (SD)", "non-DOT mean (SD)", "statistic", "p", "effect size",
+    return _table([label, "test", "DOT mean (SD)", "non-DOT mean (SD)", "statistic", "p", "effect size",
                    "95 % CI of effect"], rows)
 
 
@@ -385,6 +470,29 @@ def _sam_html(fig4: dict) -> str:
     return _table(["dimension"] + [f"{g} mean ± SE" for g in groups], rows)
 
 
+def _godspeed_html(block: dict) -> str:
+    names = block["names"]
+    groups = list(block["groups"])
+    scores = [[names[series]] + [
+        f"{fmt(s['mean'])} ({fmt(s['sd'])}), SE {fmt(s['se'])}, n={s['n']}"
+        for g in groups for s in [block["groups"][g][series]]
+    ] for series in block["series"]]
+    reliability = [
+        [names[series], r["n_items"], r["n"], fmt(r["cronbach_alpha"], 3),
+         f"[{fmt(r['ci95'][0], 3)}, {fmt(r['ci95'][1], 3)}]", "; ".join(r["warnings"])]
+        for series, r in block["reliability"].items()
+    ]
+    return "".join([
+        '<section id="godspeed"><h2>Godspeed (Bartneck et al. 2009)</h2>',
+        "<p>A series' score is the mean of its items, each 1 (left anchor) to 5 (right anchor).</p>",
+        _table(["series"] + [f"{g} mean (SD), SE" for g in groups], scores),
+        "<h3>Godspeed: DOT vs non-DOT</h3>", _tests_html(block["between_conditions"], "series"),
+        "<h3>Godspeed: internal consistency</h3>",
+        _table(["series", "items", "respondents", "Cronbach's alpha", "95 % CI (Feldt)", "notes"], reliability),
+        f'<p class="scoring-note">{html.escape(block["scoring_note"])}</p></section>',
+    ])
+
+
 _STYLE = """
 body{font-family:system-ui,sans-serif;max-width:60rem;margin:2rem auto;padding:0 1rem;color:#111;line-height:1.45}
 table{border-collapse:collapse;margin:0.5rem 0 1rem}td,th{border:1px solid #999;padding:0.25rem 0.5rem;text-align:left}
@@ -416,14 +524,19 @@ def render_html(result: dict, figure_paths: dict[str, list[Path]]) -> str:
         f"{result['bootstrap_resamples']} resamples, seed {result['seed']}.</p>",
         "<h2>Fig. 3: learning curves</h2>", _image(figure_paths["fig3"][0], "Fig. 3 mean MAR per condition"),
         "<h2>Time to convergence</h2>", _image(figure_paths["survival"][0], "Kaplan–Meier curves"),
-        _convergence_html(result), "<h2>DOT vs non-DOT</h2>", _tests_html(result),
+        _convergence_html(result), "<h2>DOT vs non-DOT</h2>", _tests_html(result["outcomes"]),
     ]
     for policy, block in result.get("by_policy", {}).items():
-        parts += [f"<h3>Policy {html.escape(policy)}</h3>", _tests_html(block), _convergence_html(block)]
+        parts += [f"<h3>Policy {html.escape(policy)}</h3>", _tests_html(block["outcomes"]), _convergence_html(block)]
     parts += [
         "<h2>Fig. 4: Self-Assessment Manikin</h2>", _image(figure_paths["fig4"][0], "Fig. 4 SAM means"),
         _sam_html(result["fig4"]), "<h2>Table 1: Likert items (1 negative, 5 positive)</h2>",
-        _table1_html(result["table1"]), "<h2>Notes and warnings</h2>", '<ul class="warnings">',
+        _table1_html(result["table1"]),
+    ]
+    if "godspeed" in result:
+        parts.append(_godspeed_html(result["godspeed"]))
+    parts += [
+        "<h2>Notes and warnings</h2>", '<ul class="warnings">',
         *(f"<li>{html.escape(n)}</li>" for n in result["notes"] + result["warnings"] + _test_warnings(result)),
         "</ul>", f"<p>Methods and the keys of stats.json: docs/analysis.md ({html.escape(result['schema'])}).</p>",
         "</body></html>",
@@ -433,11 +546,9 @@ def render_html(result: dict, figure_paths: dict[str, list[Path]]) -> str:
 
 def _test_warnings(result: dict) -> list[str]:
     seen: list[str] = []
-    for scope, block in _scopes(result):
-        for outcome in OUTCOMES:
-            for name in TESTS:
-                for note in block["outcomes"][outcome][name]["warnings"]:
-                    line = f"{scope}, {outcome}, {name}: {note}"
-                    if line not in seen:
-                        seen.append(line)
+    for scope, outcome, name, test in _comparisons(result):
+        for note in test["warnings"]:
+            line = f"{scope}, {outcome}, {name}: {note}"
+            if line not in seen:
+                seen.append(line)
     return seen

@@ -19,6 +19,9 @@ DOT and ``y`` is non-DOT, so positive effects favour DOT) and returns a frozen
   Rank-biserial r = P(x > y) − P(x < y); its CI is a seeded bootstrap (BCa).
 - Bootstrap difference in means: seeded BCa interval (Efron & Tibshirani 1993, §14.3), falling
   back to the percentile interval, with a warning, where BCa is undefined.
+
+One more, for a single group's questionnaire scale rather than two groups: Cronbach's alpha
+(:func:`cronbach_alpha`) with Feldt's F interval.
 """
 
 from __future__ import annotations
@@ -431,3 +434,66 @@ def compare_groups(x, y, *, seed: int, labels: Sequence[str] = ("x", "y"),
         "mann_whitney": mann_whitney(x, y, seed=seed, n_resamples=n_resamples, labels=labels),
         "bootstrap_diff": bootstrap_diff(x, y, seed=seed, n_resamples=n_resamples, labels=labels),
     }
+
+
+# --------------------------------------------------------------------------- internal consistency
+@dataclass(frozen=True)
+class CronbachAlpha:
+    """Cronbach's alpha of a scale with its 95 % Feldt interval; NaN (with a warning) where undefined."""
+
+    alpha: float
+    ci95: tuple[float, float]
+    n: int  # respondents who answered every item
+    n_items: int
+    warnings: tuple[str, ...] = ()
+
+
+ALPHA_CI_METHOD = "Feldt (1965) F interval"
+
+
+def cronbach_alpha(answers) -> CronbachAlpha:
+    """α = k/(k−1)·(1 − Σ item variances / variance of the sum) over a respondents × items table.
+
+    Sample variances (n − 1); the ratio is the same with n. Rows must be complete: the caller
+    decides what to do with missing answers. The CI is Feldt's: 1 − (1 − α)·F quantiles with
+    (n − 1, (n − 1)(k − 1)) df, the interval pingouin and R's psych report.
+    """
+    table = np.asarray(answers, dtype=float)
+    if table.ndim != 2:
+        raise ValueError("Cronbach's alpha needs a respondents × items table")
+    if np.isnan(table).any():
+        raise ValueError("the table contains missing answers (NaN); keep complete rows only")
+    n, k = table.shape
+    undefined = _alpha_undefined_reason(n, k, table)
+    if undefined:
+        return CronbachAlpha(math.nan, (math.nan, math.nan), n, k, (undefined,))
+    item_variances = sum(_sum_of_squares(table[:, j]) for j in range(k)) / (n - 1)
+    total_variance = _sum_of_squares(table.sum(axis=1)) / (n - 1)
+    alpha = k / (k - 1) * (1 - item_variances / total_variance)
+    return CronbachAlpha(alpha, _feldt_interval(alpha, n, k), n, k, tuple(_alpha_warnings(alpha, n)))
+
+
+def _alpha_undefined_reason(n: int, k: int, table: np.ndarray) -> str | None:
+    if k < 2:
+        return f"Cronbach's alpha is undefined for {k} item(s) (needs at least 2)"
+    if n < 2:
+        return f"Cronbach's alpha is undefined with {n} respondent(s) (needs at least 2)"
+    if _sum_of_squares(table.sum(axis=1)) == 0:
+        return "Cronbach's alpha is undefined: every respondent has the same total score (variance 0)"
+    return None
+
+
+def _feldt_interval(alpha: float, n: int, k: int) -> tuple[float, float]:
+    df_between, df_within = n - 1, (n - 1) * (k - 1)
+    return (1 - (1 - alpha) * float(sps.f.ppf(0.975, df_between, df_within)),
+            1 - (1 - alpha) * float(sps.f.ppf(0.025, df_between, df_within)))
+
+
+def _alpha_warnings(alpha: float, n: int) -> list[str]:
+    notes = []
+    if n < SMALL_GROUP:
+        notes.append(f"alpha from only {n} respondents is imprecise (fewer than {SMALL_GROUP})")
+    if alpha < 0:
+        # Negative alpha means the items covary negatively on average: a scoring problem, not low reliability.
+        notes.append("alpha is negative: the items covary negatively on average (is an item scored the other way?)")
+    return notes
