@@ -171,3 +171,15 @@ def test_a_session_listed_twice_is_refused(tmp_path):
     (folder / "sessions.csv").write_text("\n".join(lines + [lines[1]]) + "\n")
     with pytest.raises(UserError, match="session 's-d1' appears more than once"):
         load.load_source(str(folder))
+
+
+def test_exported_numbers_read_back_exactly():
+    """pandas' fast parser reads 2.3333333333333335 one ulp off; the loader must not."""
+    import math
+
+    import pandas as pd
+
+    values = [2.3333333333333335, 0.1 + 0.2, 1e-300, 7.0]
+    parsed = load._numbers(pd.Series([repr(v) for v in values] + [""]), "trials.csv", "mar")
+    assert parsed.iloc[:4].tolist() == values
+    assert math.isnan(parsed.iloc[4])
