@@ -251,6 +251,20 @@ class Participant:
             MIN_TARGET_PX)
 
 
+def out_of_view(participant: Participant) -> list[dict[str, Any]]:
+    """The caption, the object buttons and the stage where they are not wholly in the viewport
+    (scrolled to the top), or where a button is under 44x44 CSS px."""
+    return participant.page.evaluate(
+        """min => { window.scrollTo(0, 0);
+          const W = window.innerWidth, H = window.innerHeight;
+          return [...document.querySelectorAll('.caption, .button.object, canvas.stage')].map(e => {
+            const r = e.getBoundingClientRect();
+            return {what: e.dataset.object || e.className, top: r.top, bottom: r.bottom, left: r.left, right: r.right,
+                    small: e.matches('button') && (r.width < min || r.height < min)};
+          }).filter(r => r.top < 0 || r.left < 0 || r.bottom > H || r.right > W || r.small); }""",
+        MIN_TARGET_PX)
+
+
 def canvas_frames(participant: Participant, gap_ms: int = 600) -> tuple[bytes, bytes]:
     """Two screenshots of the robot's canvas, ``gap_ms`` apart."""
     canvas = participant.page.locator("canvas.stage")

@@ -7,12 +7,13 @@ participant must land on the same prompt (same iteration, same word) after the n
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
 
-from e2e_support import Participant, Server, canvas_frames, read_session, right_key
+from e2e_support import AXE_JS, Participant, Server, canvas_frames, out_of_view, read_session, right_key
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
 
@@ -96,6 +97,69 @@ def test_reload_double_press_and_second_tab_apply_each_give_once(server: Server,
     stored = read_session(server.db_url, participant.token())
     assert [(g["iteration"], g["object"]) for g in stored.of("object_given")][2:] == [(3, "teddy")]
     assert len(stored.of("outcome")) == 3 and len(stored.of("babbled")) == 4
+
+
+def notice(participant: Participant) -> str:
+    return participant.page.locator("#notice").inner_text().strip()
+
+
+def wait_notice(participant: Participant, text: str) -> None:
+    participant.page.wait_for_function("t => document.getElementById('notice').textContent === t", arg=text)
+
+
+STALE_NOTICE = "This session went on in another window. "
+
+
+def test_a_stale_tab_says_why_it_moved_on_and_gives_nothing_twice(server: Server, browser: Any, screenshots: Path) -> None:
+    """Two pages on one session (the same localStorage, so the same token), in a 2-round study.
+    Whichever page is behind gives another object for a round the other page answered: refused
+    (409), it says so in its live region, politely, and continues where the session is: the
+    pending prompt, or the questionnaire after the last round. Each round is stored once.
+
+    Phone-sized windows: two robots render at once in software WebGL, and small canvases keep
+    that quick; the notice must also leave the phone's trial screen unscrolled."""
+    context = browser.new_context(viewport={"width": 390, "height": 844}, device_scale_factor=1)
+    try:
+        check_stale_tabs(server, context, screenshots)
+    finally:
+        context.close()
+
+
+def check_stale_tabs(server: Server, context: Any, screenshots: Path) -> None:
+    study = server.studies["godspeed"]
+    ahead = start(server, context, study.slug)
+    ahead.wait_ready(1)
+    behind = Participant(context.new_page(), study.slug)
+    behind.open(server.base)
+    behind.tap_to_start()
+    behind.wait_ready(1)
+
+    first = ahead.give("1")  # round 1: the cookie (stored once the reply is in; its feedback may play on)
+    behind.page.keyboard.press("2")  # round 1 again, from the page that still shows it: the drink
+    behind.wait_ready(2)
+    wait_notice(behind, STALE_NOTICE + "Here is where it is now.")
+    live = behind.page.locator("#notice")
+    assert (live.get_attribute("role"), live.get_attribute("aria-live")) == ("status", "polite")
+    assert behind.state()["word"] == first["next"]["word"] and first["next"]["word"] in caption(behind)
+    assert behind.state()["lastOutcome"] is None, "a refused give must show no feedback"
+    assert notice(ahead) == ""
+    assert out_of_view(behind) == [] and behind.axe(AXE_JS) == []
+    behind.page.screenshot(path=str(screenshots / "stale-tab-notice.png"))
+
+    # Round 2 from the page that caught up: the notice goes with its next give.
+    reply = behind.give("1")
+    assert notice(behind) == "" and reply["ended"]
+    ahead.wait_ready(2)
+    ahead.page.keyboard.press("3")  # now the first page is behind, and the trials are over
+    ahead.wait_screen("sam")
+    wait_notice(ahead, STALE_NOTICE + "All the rounds are done, so here are the questions.")
+
+    assert gives_sent(behind) == [409, 200] and gives_sent(ahead) == [200, 409]
+    stored = read_session(server.db_url, ahead.token())
+    assert [(g["iteration"], g["object"]) for g in stored.of("object_given")] == [(1, "cookie"), (2, "cookie")]
+    assert [o["iteration"] for o in stored.of("outcome")] == [1, 2]
+    assert [b["iteration"] for b in stored.of("babbled")] == [1, 2]
+    assert stored.status == "questionnaire"
 
 
 def test_a_lost_reply_is_resent_unchanged_and_applied_once(server: Server, context: Any) -> None:

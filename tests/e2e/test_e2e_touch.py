@@ -1,5 +1,8 @@
 """A phone: touch only, a narrow portrait screen. Targets stay >= 44 px, nothing scrolls
-sideways, axe-core finds nothing, and a tap on an object's button gives that object."""
+sideways, axe-core finds nothing, and a tap on an object's button gives that object.
+
+During a trial the whole screen fits the phone, upright (390x844) and on its side (844x390):
+the caption and the object buttons are in view without scrolling, the stage takes the rest."""
 
 from __future__ import annotations
 
@@ -8,7 +11,7 @@ from typing import Any
 
 import pytest
 
-from e2e_support import AXE_JS, Participant, Server, read_session
+from e2e_support import AXE_JS, Participant, Server, out_of_view, read_session
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(120)]
 
@@ -23,6 +26,17 @@ def checked_screen(participant: Participant, screen: str) -> None:
     count, small = participant.small_targets()
     assert count > 0 and small == [], (screen, small)
     assert no_sideways_scroll(participant), screen
+
+
+def fits_the_phone(participant: Participant, width: int, height: int) -> None:
+    """At this viewport the trial needs no scrolling, either way, and stays accessible."""
+    page = participant.page
+    page.set_viewport_size({"width": width, "height": height})
+    page.wait_for_function("([w, h]) => window.innerWidth === w && window.innerHeight === h", arg=[width, height])
+    checked_screen(participant, "trial")
+    assert page.locator(".button.object").count() == 3 and page.locator(".caption").count() == 1
+    assert out_of_view(participant) == [], (width, height, out_of_view(participant))
+    assert page.evaluate("document.documentElement.scrollHeight <= window.innerHeight"), (width, height, "scrolls")
 
 
 def test_phone_by_touch(server: Server, browser: Any, screenshots: Path) -> None:
@@ -45,7 +59,11 @@ def test_phone_by_touch(server: Server, browser: Any, screenshots: Path) -> None
         checked_screen(participant, "trial")
         box = page.locator("canvas.stage").bounding_box()
         assert box and abs(box["width"] - box["height"]) < 2, "the stage should be square on a phone"
+        fits_the_phone(participant, 390, 844)
         page.screenshot(path=str(screenshots / "phone-trial.png"), full_page=True)
+        fits_the_phone(participant, 844, 390)
+        page.screenshot(path=str(screenshots / "phone-landscape-trial.png"), full_page=True)
+        page.set_viewport_size({"width": 390, "height": 844})
         page.get_by_role("button", name="Drink", exact=True).tap()
         participant.wait_ready(2)
         given = read_session(server.db_url, participant.token()).of("object_given")

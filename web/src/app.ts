@@ -5,8 +5,9 @@
 import { ApiClient, ApiError, NetworkError } from './api';
 import { AudioPlayer } from './audio';
 import { EMPTY_PROGRESS, nextQuestionnaireStep, parseProgress, screenFor, type LocalProgress, type PageRuntime, type QuestionnaireStep, type Screen } from './flow';
-import { h } from './dom';
+import { h, LiveRegion } from './dom';
 import { godspeedGroups, questionnaireAnswers } from './questionnaire';
+import { resyncAfterRefusedGive } from './resync';
 import * as screens from './screens';
 import type { Stage } from './scene';
 import type { GiveReply, ObjectId, Prompt, SessionState } from './types';
@@ -20,7 +21,10 @@ export interface TestHook {
 
 export interface AppDeps {
   root: HTMLElement;
+  /** Visually hidden: how the robot reacted, for screen-reader users. */
   announcer: HTMLElement;
+  /** Shown and read out: why the page moved on by itself (e.g. another window went on). */
+  notice: HTMLElement;
   api: ApiClient;
   audio: AudioPlayer;
   storage: Storage | null;
@@ -46,8 +50,12 @@ export class App {
   private unsent: ObjectId | null = null;
   /** When this page showed the pending prompt (and asked for its word): reaction times start here. */
   private promptShown: { iteration: number; at: number } | null = null;
+  private readonly announcer: LiveRegion;
+  private readonly notice: LiveRegion;
 
   constructor(private readonly d: AppDeps) {
+    this.announcer = new LiveRegion(d.announcer);
+    this.notice = new LiveRegion(d.notice);
     document.addEventListener('keydown', (event) => this.onKey(event));
   }
 
@@ -140,6 +148,7 @@ export class App {
 
   private show(screen: Screen | 'error', content: HTMLElement): void {
     const changed = this.screen !== null && screen !== this.screen;
+    if (changed) this.notice.clear(); // it explained the screen it came with
     if (screen !== 'trial') this.trial = null;
     if (screen !== 'trial' && screen !== 'start') this.stage?.stop();
     this.screen = screen;
@@ -235,6 +244,7 @@ export class App {
     // Measured at the choice, before the hand-over animation; a resend keeps its first body.
     const shown = this.promptShown?.iteration === prompt.iteration ? this.promptShown.at : null;
     const reactionTimeMs = shown === null ? undefined : performance.now() - shown;
+    this.notice.clear();
     this.setBusy(true, `You gave the ${this.labelOf(id)}. The robot is looking at it…`);
     try {
       await this.stage?.give(id);
@@ -263,7 +273,7 @@ export class App {
     this.d.hook.state.lastOutcome = reply;
     const message = reply.reward > 0 ? 'The robot is happy' : 'The robot is sad';
     if (this.trial) this.trial.status.textContent = `${message}.`;
-    this.announce(message);
+    this.announcer.say(message);
     await Promise.all([this.stage?.playExpression(reply.expression) ?? wait(1200), this.d.audio.play(reply.sound_url)]);
     await this.stage?.returnObjects();
     this.page.feedbackPlaying = false;
@@ -280,7 +290,7 @@ export class App {
     this.render();
   }
 
-  /** A refused give (e.g. a stale iteration after another tab moved on): resync from the server. */
+  /** A refused give (e.g. a stale iteration after another tab moved on): resync from the server, saying why. */
   private async recoverFromGive(error: unknown, id: ObjectId): Promise<void> {
     this.page.feedbackPlaying = false;
     await this.stage?.returnObjects();
@@ -294,8 +304,10 @@ export class App {
     }
     this.unsent = null;
     try {
-      this.setServer(await this.d.api.resume());
+      const { state, notice } = await resyncAfterRefusedGive(this.d.api, error, this.server!);
+      this.setServer(state);
       this.render();
+      if (notice) this.notice.say(notice);
     } catch (again) {
       this.fail(again);
     }
@@ -309,12 +321,6 @@ export class App {
       this.trial.replay.setAttribute('aria-disabled', String(busy));
     }
     this.updateHook();
-  }
-
-  private announce(message: string): void {
-    this.d.announcer.textContent = '';
-    // A fresh text node after clearing makes screen readers repeat identical messages.
-    setTimeout(() => (this.d.announcer.textContent = message), 50);
   }
 
   private draft(change: () => void): void {

@@ -30,3 +30,21 @@ export function uniqueId(prefix: string): string {
   uid += 1;
   return `${prefix}-${uid}`;
 }
+
+/** An aria-live region whose messages are read out, identical ones too, and can be withdrawn. */
+export class LiveRegion {
+  private pending: ReturnType<typeof setTimeout> | undefined;
+
+  constructor(readonly element: HTMLElement) {}
+
+  say(message: string): void {
+    this.clear();
+    // A fresh text node after clearing makes screen readers repeat identical messages.
+    this.pending = setTimeout(() => (this.element.textContent = message), 50);
+  }
+
+  clear(): void {
+    clearTimeout(this.pending);
+    this.element.textContent = '';
+  }
+}

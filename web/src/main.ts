@@ -46,6 +46,7 @@ motionQuery.addEventListener('change', () => stage?.setReducedMotion(motionQuery
 const app = new App({
   root: document.getElementById('screen')!,
   announcer: document.getElementById('outcome')!,
+  notice: document.getElementById('notice')!,
   api,
   audio: new AudioPlayer(audioFetch),
   storage: storage(),

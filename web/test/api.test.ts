@@ -1,38 +1,6 @@
 import { describe, expect, it } from 'vitest';
-import { ApiClient, ApiError, NetworkError, type FetchLike } from '../src/api';
-
-type Step = { status: number; body: unknown } | 'network-error';
-
-/** A scripted fetch: answers each call with the next step and records the request. */
-function fakeFetch(steps: Step[]) {
-  const calls: { url: string; method: string; headers: Record<string, string>; body: unknown }[] = [];
-  const fetch: FetchLike = async (url, init) => {
-    calls.push({
-      url,
-      method: init?.method ?? 'GET',
-      headers: (init?.headers ?? {}) as Record<string, string>,
-      body: init?.body ? JSON.parse(String(init.body)) : undefined,
-    });
-    const step = steps.shift();
-    if (!step) throw new Error('fake fetch: no more scripted replies');
-    if (step === 'network-error') throw new TypeError('Failed to fetch');
-    return new Response(JSON.stringify(step.body), { status: step.status, headers: { 'Content-Type': 'application/json' } });
-  };
-  return { fetch, calls };
-}
-
-function client(steps: Step[], options: { retries?: number; token?: string } = {}) {
-  const fake = fakeFetch(steps);
-  const sleeps: number[] = [];
-  const api = new ApiClient({
-    fetch: fake.fetch,
-    token: options.token ?? 'tok',
-    retries: options.retries ?? 3,
-    backoffMs: 100,
-    sleep: async (ms) => void sleeps.push(ms),
-  });
-  return { api, calls: fake.calls, sleeps };
-}
+import { ApiError, NetworkError } from '../src/api';
+import { client } from './support';
 
 const state = (iteration: number) => ({ session_id: 's1', phase: 'trial', iteration, prompt: { iteration, word: 'nana', audio_url: '/a.wav' } });
 const outcome = (iteration: number) => ({ iteration, reward: 1, expression: 'head_nod', sound_url: '/s.wav', next: null, ended: false });

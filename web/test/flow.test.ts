@@ -1,24 +1,7 @@
 import { describe, expect, it } from 'vitest';
 import { EMPTY_PROGRESS, nextQuestionnaireStep, parseProgress, screenFor, type LocalProgress, type PageRuntime } from '../src/flow';
-import type { SessionState, Study } from '../src/types';
-
-const study: Study = {
-  slug: 'pilot',
-  title: 'Pilot',
-  consent_text: 'c',
-  instructions_text: 'i',
-  debrief_text: 'd',
-  caption: true,
-  objects: [{ id: 'cookie', label: 'Cookie', key: '1' }],
-  questionnaires: { sam: true, likert: true, godspeed: false, comments: true },
-  likert_items: [],
-  godspeed_series: [],
-  godspeed_items: [],
-};
-
-function server(overrides: Partial<SessionState> = {}): SessionState {
-  return { session_id: 's', study, consented: true, phase: 'trial', iteration: 1, prompt: { iteration: 1, word: 'nana', audio_url: '/a' }, last_outcome: null, completion_code: null, ...overrides };
-}
+import type { Study } from '../src/types';
+import { server, study } from './support';
 
 const fresh: PageRuntime = { audioUnlocked: false, feedbackPlaying: false };
 const unlocked: PageRuntime = { audioUnlocked: true, feedbackPlaying: false };

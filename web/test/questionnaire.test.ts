@@ -2,19 +2,16 @@ import { describe, expect, it } from 'vitest';
 import { EMPTY_PROGRESS, type LocalProgress } from '../src/flow';
 import { godspeedGroups, questionnaireAnswers, unanswered } from '../src/questionnaire';
 import type { Study } from '../src/types';
+import { study as pilot } from './support';
 
 const ROBOT = 'How did the robot come across to you?';
 const FELT = 'How did you feel while you were with the robot?';
 
 // A cut-down study as the server sends it: two series rate the robot, one rates the participant.
 const study: Study = {
+  ...pilot,
   slug: 'gs',
   title: 'Godspeed',
-  consent_text: 'c',
-  instructions_text: 'i',
-  debrief_text: 'd',
-  caption: true,
-  objects: [{ id: 'cookie', label: 'Cookie', key: '1' }],
   questionnaires: { sam: true, likert: true, godspeed: true, comments: true },
   likert_items: [{ id: 'appearance', text: 'Appearance?' }],
   godspeed_series: [
