@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import gc
 import json
 import os
 import random
@@ -174,6 +175,11 @@ async def _drive(args) -> dict:
         arrived = time.monotonic()
         arrivals = await asyncio.gather(*(_arrive(args, http) for _ in range(args.n)))
         arrival_s = time.monotonic() - arrived
+    # The driver is the stopwatch: a full garbage collection of its own heap (NumPy, httpx,
+    # websockets; 50-130 ms here) would be counted as server latency. What exists now lives
+    # to the end of the run, so it is moved out of the collector's way, as the server does.
+    gc.collect()
+    gc.freeze()
     started, cpu_started = time.monotonic(), _cpu_seconds(args.server_pid)
     stop_at = started + args.duration
     results = await asyncio.gather(*(

@@ -41,6 +41,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run)
 
 
+def _freeze_startup_heap() -> None:
+    """Keep the imported libraries out of the garbage collector's full passes.
+
+    A full collection walks every tracked object; with FastAPI, SQLAlchemy, NumPy and OpenCV
+    loaded that took 60–130 ms on this 2-core machine, every few seconds under load, and
+    was the whole p99 of bench/serve.py at N = 200. Objects alive now live as long as the
+    process, so moving them to the permanent generation loses nothing.
+    """
+    import gc
+
+    gc.collect()
+    gc.freeze()
+
+
 def run(args: argparse.Namespace) -> int:
     import uvicorn
 
@@ -55,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
     app = create_app(args.db, max_image_bytes=args.max_image_bytes, audio_dir=args.audio_dir,
                      joins_per_minute=args.joins_per_minute or None)
     logging.getLogger("uvicorn.access").addFilter(RedactTokens())
+    _freeze_startup_heap()
     uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level, access_log=not args.no_access_log,
                 ws_max_size=(args.max_image_bytes * 4) // 3 + BODY_OVERHEAD, timeout_graceful_shutdown=5,
                 # Messages are small JSON: compressing each costs more CPU than it saves on loopback or LAN.
