@@ -80,11 +80,13 @@ def plan_chunks(conditions: list[str], sessions: int, capacity: int = 1, chunk: 
             for k, name in enumerate(conditions) for low, high in zip(bounds, bounds[1:])]
 
 
-# Worker processes take about half a second to start and to send their results back
-# (bench/simulate.py), so a run that one core finishes in about a second stays in this process.
-# Rough costs per simulated iteration on one core: symbolic 0.5 µs, SIFT about 10 ms (bench/).
+# Worker processes take about half a second to start and to send their results back. Measured
+# on 2 cores (bench/simulate.py and `simulate --workers 1|2`): 2 workers broke even at 40,000
+# sessions per condition (about 1.7 s on one core), ran 1.25x faster at 200,000 and 1.8x for
+# SIFT. So a run that one core finishes in about two seconds stays in this process.
+# Rough costs per simulated iteration on one core: symbolic 0.5 µs, SIFT about 10 ms.
 SECONDS_PER_ITERATION = {"symbolic": 0.5e-6, "sift": 10e-3}
-WORTH_STARTING_WORKERS_S = 1.0
+WORTH_STARTING_WORKERS_S = 2.0
 
 
 def workers_worth_starting(study, conditions: list[str], sessions: int, perception: str) -> int:
