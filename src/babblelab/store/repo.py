@@ -218,18 +218,19 @@ def events_of(db: DBSession, session_id: str, after_seq: int = -1) -> list[Event
 
 def append_events(db: DBSession, session_id: str, events: Iterable[Any], at: datetime | None = None) -> None:
     """Insert engine events (one executemany); a clash on (session_id, seq) raises IntegrityError."""
-    at = at or utcnow()
-    rows = [{"session_id": session_id, "seq": e.seq, "type": e.type, "data": dict(e.data), "at": at} for e in events]
+    rows = _event_rows(session_id, events, at or utcnow())
     if rows:
         db.execute(insert(EventRow), rows)
 
 
-def session_with_last_seq(db: DBSession, token: str, for_update: bool = False) -> tuple[SessionRow, int] | None:
+def _event_rows(session_id: str, events: Iterable[Any], at: datetime) -> list[dict[str, Any]]:
+    return [{"session_id": session_id, "seq": e.seq, "type": e.type, "data": dict(e.data), "at": at} for e in events]
+
+
+def session_with_last_seq(db: DBSession, token: str) -> tuple[SessionRow, int] | None:
     """The token's session and its highest stored seq (-1 if none), in one round trip."""
     last = select(func.max(EventRow.seq)).where(EventRow.session_id == SessionRow.id).scalar_subquery()
     query = select(SessionRow, last).where(SessionRow.token_hash == hash_token(token))
-    if for_update:
-        query = query.with_for_update(of=SessionRow)
     found = db.execute(query).first()
     if found is None:
         return None
@@ -301,8 +302,7 @@ def append_checked(db: DBSession, appends: Sequence[Append]) -> list[Exception |
             outcomes.append(None)
     store_images(db, {sha: data for a in accepted for sha, data in a.images.items()})
     at = utcnow()
-    rows = [{"session_id": a.session_id, "seq": e.seq, "type": e.type, "data": dict(e.data), "at": at}
-            for a in accepted for e in a.events]
+    rows = [row for a in accepted for row in _event_rows(a.session_id, a.events, at)]
     if rows:
         db.execute(EventRow.__table__.insert(), rows)
     for append in accepted:
