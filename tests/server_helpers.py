@@ -95,6 +95,23 @@ def app_client(db_url: str, audio_dir: Path, **app_options: object) -> Iterator[
     app.state.engine.dispose()
 
 
+@pytest.fixture
+def admin_client(db_url: str, tmp_path: Path) -> Iterator[object]:
+    """A TestClient on the default study ("srv") with one admin, alice (see create_admin)."""
+    create_study(db_url)
+    create_admin(db_url)
+    with app_client(db_url, tmp_path / "audio") as test_client:
+        yield test_client
+
+
+def join(client, consent: bool = False) -> tuple[str, str]:
+    """Join the default study: (session token, session id), consented when asked."""
+    body = client.post("/api/studies/srv/join").json()
+    if consent:
+        client.post("/api/session/consent", headers=bearer(body["session_token"]), json={})
+    return body["session_token"], body["session_id"]
+
+
 def create_study(url: str, toml: str | None = None) -> str:
     toml = toml or study_toml()
     engine = open_store(url)

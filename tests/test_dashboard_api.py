@@ -13,7 +13,8 @@ import httpx
 import pytest
 
 from server_helpers import (  # noqa: F401  (db_url is a fixture)
-    app_client, ServerProcess, bearer, create_admin, create_study, db_url, right_object, stored_events, wrong_object,
+    admin_client, app_client, ServerProcess, bearer, create_admin, create_study, db_url, join, right_object, stored_events,
+    wrong_object,
 )
 
 ANSWERS = {"sam": {"valence": 4, "arousal": 2, "dominance": 5},
@@ -26,11 +27,8 @@ ROUTES = ["/api/admin/dashboard/studies", "/api/admin/dashboard/studies/srv/sess
 
 
 @pytest.fixture
-def client(db_url, tmp_path):
-    create_study(db_url)
-    create_admin(db_url)
-    with app_client(db_url, tmp_path / "audio") as test_client:
-        yield test_client
+def client(admin_client):
+    return admin_client
 
 
 def login(client) -> str:
@@ -40,9 +38,7 @@ def login(client) -> str:
 
 
 def participant(client) -> tuple[str, str]:
-    body = client.post("/api/studies/srv/join").json()
-    client.post("/api/session/consent", headers=bearer(body["session_token"]), json={})
-    return body["session_token"], body["session_id"]
+    return join(client, consent=True)
 
 
 def give(client, token: str, session_id: str, right: bool = True) -> dict:

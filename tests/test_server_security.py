@@ -9,7 +9,9 @@ import pytest
 from sqlalchemy import text
 
 from babblelab.store import open_store
-from server_helpers import app_client, bearer, create_admin, create_study, db_url, stored_events  # noqa: F401
+from server_helpers import (  # noqa: F401  (db_url and admin_client are fixtures)
+    admin_client, app_client, bearer, create_admin, create_study, db_url, join, stored_events,
+)
 
 ADMIN_ROUTES = [
     ("get", "/api/admin/studies"),
@@ -22,16 +24,8 @@ ADMIN_ROUTES = [
 
 
 @pytest.fixture
-def client(db_url, tmp_path):
-    create_study(db_url)
-    create_admin(db_url)
-    with app_client(db_url, tmp_path / "audio") as test_client:
-        yield test_client
-
-
-def _join(client) -> tuple[str, str]:
-    body = client.post("/api/studies/srv/join").json()
-    return body["session_token"], body["session_id"]
+def client(admin_client):
+    return admin_client
 
 
 def _login(client) -> str:
@@ -41,8 +35,8 @@ def _login(client) -> str:
 
 
 def test_a_token_reaches_only_its_own_session(client):
-    token_a, id_a = _join(client)
-    token_b, id_b = _join(client)
+    token_a, id_a = join(client)
+    token_b, id_b = join(client)
     assert token_a != token_b
     assert client.get("/api/session", headers=bearer(token_a)).json()["session_id"] == id_a
     assert client.get("/api/session", headers=bearer(token_b)).json()["session_id"] == id_b
@@ -57,7 +51,7 @@ def test_a_token_reaches_only_its_own_session(client):
 
 
 def test_admin_routes_refuse_anonymous_participants_and_bad_logins(client):
-    token, session_id = _join(client)
+    token, session_id = join(client)
     for headers in ({}, bearer(token), bearer("forged")):
         for method, path in ADMIN_ROUTES:
             response = getattr(client, method)(path.format(session=session_id), headers=headers,
@@ -71,7 +65,7 @@ def test_admin_routes_refuse_anonymous_participants_and_bad_logins(client):
 
 
 def test_admin_sees_sessions_with_replayed_robot_and_exports_without_tokens(client):
-    token, session_id = _join(client)
+    token, session_id = join(client)
     client.post("/api/session/consent", headers=bearer(token), json={})
     client.post("/api/session/give", headers=bearer(token), json={"iteration": 1, "object": "drink"})
     admin = bearer(_login(client))

@@ -9,7 +9,7 @@ import pytest
 
 from babblelab.store import open_store
 from babblelab.store.export import export_study
-from server_helpers import app_client, create_study, db_url, stored_events, wrong_object  # noqa: F401
+from server_helpers import app_client, create_study, db_url, join, stored_events, wrong_object  # noqa: F401
 
 QUESTIONNAIRE = {
     "sam": {"valence": 2, "arousal": 3, "dominance": 4},
@@ -25,13 +25,10 @@ def client(db_url, tmp_path):
         yield test_client
 
 
-def _join(client) -> tuple[str, str]:
-    body = client.post("/api/studies/srv/join").json()
-    return body["session_token"], body["session_id"]
 
 
 def test_full_session_over_websocket_ends_by_max_iterations_and_exports(client, tmp_path):
-    token, session_id = _join(client)
+    token, session_id = join(client)
     with client.websocket_connect(f"/ws/session?token={token}") as ws:
         ws.send_json({"type": "state", "id": 1})
         state = ws.receive_json()
@@ -69,7 +66,7 @@ def test_full_session_over_websocket_ends_by_max_iterations_and_exports(client, 
 
 
 def test_websocket_errors_are_messages_and_change_nothing(client):
-    token, session_id = _join(client)
+    token, session_id = join(client)
     with client.websocket_connect(f"/ws/session?token={token}") as ws:
         ws.send_json({"type": "consent"})
         ws.receive_json()

@@ -22,8 +22,6 @@ from __future__ import annotations
 import asyncio
 import json
 import math
-import threading
-from collections import OrderedDict
 from collections.abc import AsyncIterator, Callable
 from typing import Any
 
@@ -57,7 +55,7 @@ def router(service: LiveService) -> APIRouter:
     """The dashboard routes on ``service`` (what ``create_app`` builds)."""
     api = APIRouter(prefix="/api/admin/dashboard", tags=["dashboard"], responses=ADMIN_ERRORS)
     admin = require_admin(service)
-    cache = ResultCache()
+    cache = SessionCache(capacity=256)  # views keyed by the newest event id they saw, so never stale
     replays = SessionCache(capacity=REPLAYS_KEPT)
 
     @api.get("/studies")
@@ -159,7 +157,7 @@ def session_list(db: DBSession, study_row: StudyRow) -> dict[str, Any]:
 
 # Live session view -----------------------------------------------------------------------------
 
-def live_view(service: LiveService, cache: "ResultCache", replays: SessionCache, session_id: str) -> dict[str, Any]:
+def live_view(service: LiveService, cache: SessionCache, replays: SessionCache, session_id: str) -> dict[str, Any]:
     """The session's robot, replayed once and then caught up with each change (a SIFT session's
     replay from the start costs its whole perception again)."""
     with service.read() as db, db.begin():
@@ -225,7 +223,7 @@ def last_trials(events: list[Event], count: int) -> list[dict[str, Any]]:
 
 # Study plots -----------------------------------------------------------------------------------
 
-def study_plots(service: LiveService, cache: "ResultCache", slug: str, include_pilot: bool) -> dict[str, Any]:
+def study_plots(service: LiveService, cache: SessionCache, slug: str, include_pilot: bool) -> dict[str, Any]:
     """Fig. 3 and Fig. 4 data over the finished sessions, from the same tables ``analyze`` reads."""
     from babblelab.analysis import metrics
     from babblelab.analysis.db_source import study_tables
@@ -272,28 +270,6 @@ def _number(value: float) -> float | None:
 def _clean(curves: dict[str, dict[str, list]]) -> dict[str, dict[str, list]]:
     return {name: {k: [_number(v) if isinstance(v, float) else v for v in values] for k, values in curve.items()}
             for name, curve in curves.items()}
-
-
-class ResultCache:
-    """A small LRU of computed views, keyed by the newest event id they saw (so never stale)."""
-
-    def __init__(self, capacity: int = 256):
-        self._items: OrderedDict[tuple, Any] = OrderedDict()
-        self._lock = threading.Lock()
-        self._capacity = capacity
-
-    def get(self, key: tuple) -> Any:
-        with self._lock:
-            if key in self._items:
-                self._items.move_to_end(key)
-                return self._items[key]
-        return None
-
-    def put(self, key: tuple, value: Any) -> None:
-        with self._lock:
-            self._items[key] = value
-            while len(self._items) > self._capacity:
-                self._items.popitem(last=False)
 
 
 # Live updates ----------------------------------------------------------------------------------

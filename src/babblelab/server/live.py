@@ -24,7 +24,7 @@ import logging
 import secrets
 import threading
 from collections import OrderedDict
-from collections.abc import Callable
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
@@ -83,21 +83,28 @@ def sound_url(sound: str) -> str:
 
 
 class SessionCache:
-    """LRU by key (engines by session id). ``take`` removes: the taker owns the object until ``put``."""
+    """LRU by key (engines by session id, computed views). ``take`` removes: the taker owns the
+    object until ``put``; ``get`` only looks, for immutable values shared by every reader."""
 
     def __init__(self, capacity: int = 5000):
-        self._items: OrderedDict[str, Any] = OrderedDict()
+        self._items: OrderedDict[Hashable, Any] = OrderedDict()
         self._lock = threading.Lock()
         self._capacity = capacity
 
-    def take(self, session_id: str) -> Any:
+    def take(self, key: Hashable) -> Any:
         with self._lock:
-            return self._items.pop(session_id, None)
+            return self._items.pop(key, None)
 
-    def put(self, session_id: str, session: Any) -> None:
+    def get(self, key: Hashable) -> Any:
         with self._lock:
-            self._items[session_id] = session
-            self._items.move_to_end(session_id)
+            if key in self._items:
+                self._items.move_to_end(key)
+            return self._items.get(key)
+
+    def put(self, key: Hashable, value: Any) -> None:
+        with self._lock:
+            self._items[key] = value
+            self._items.move_to_end(key)
             while len(self._items) > self._capacity:
                 self._items.popitem(last=False)
 
@@ -105,7 +112,7 @@ class SessionCache:
         with self._lock:
             self._items.clear()
 
-    def discard(self, key: str) -> None:
+    def discard(self, key: Hashable) -> None:
         with self._lock:
             self._items.pop(key, None)
 
