@@ -295,11 +295,16 @@ class LiveService:
 
     def state(self, token: str) -> SessionState:
         study, state = self._operate(token, lambda ctx: (ctx.study, self._state(ctx)), fast=False)
-        stage = self.bodies.for_study(study)
-        if stage is not None and state.consented and state.prompt is not None:
-            stage.babble(token, state.prompt.iteration, state.prompt.word)
-            state.prompt.spoken_by_robot = stage.speaks
+        if state.consented:
+            self._say(study, token, state.prompt)
         return state
+
+    def _say(self, study: Study, token: str, prompt: Prompt | None) -> None:
+        """A robot body says the word the browser is about to show, after the commit that chose it."""
+        stage = self.bodies.for_study(study)
+        if stage is not None and prompt is not None:
+            stage.babble(token, prompt.iteration, prompt.word)
+            prompt.spoken_by_robot = stage.speaks
 
     def consent(self, token: str) -> SessionState:
         def op(ctx: Context) -> SessionState:
@@ -339,9 +344,7 @@ class LiveService:
         stage = self.bodies.for_study(study)
         if stage is not None:  # after the commit, as the browser gets the reply
             stage.show(token, reply.expression)
-            if reply.next is not None:
-                stage.babble(token, reply.next.iteration, reply.next.word)
-                reply.next.spoken_by_robot = stage.speaks
+        self._say(study, token, reply.next)
         return reply
 
     def probe(self, token: str, request: ProbeRequest) -> ProbeResponse:
@@ -368,10 +371,7 @@ class LiveService:
         # A robot body keeps quiet during the probes (the page says their words): it only shows
         # expressions and says training prompts, and a probe has neither.
         study, reply = self._operate(token, lambda ctx: (ctx.study, op(ctx)))
-        stage = self.bodies.for_study(study)
-        if stage is not None and reply.next is not None:
-            stage.babble(token, reply.next.iteration, reply.next.word)
-            reply.next.spoken_by_robot = stage.speaks
+        self._say(study, token, reply.next)
         return reply
 
     def questionnaire(self, token: str, request: QuestionnaireRequest) -> SessionState:
