@@ -33,8 +33,8 @@ def _assert_equal_to_summarize(vectorised: dict, rewards, words, window: int, cr
         expected_time = np.nan if s.convergence_time is None else s.convergence_time
         assert np.array_equal(vectorised["convergence_time"][i], expected_time, equal_nan=True)
         assert vectorised["survival_time"][i] == (s.convergence_time if s.converged else s.iterations)
-        # a mean of MAR values summed in another order: equal up to rounding
-        assert vectorised["mar_auc"][i] == pytest.approx(s.mar_auc, rel=1e-12)
+        # both sum in trial order, so the exported digits agree
+        assert vectorised["mar_auc"][i] == s.mar_auc
 
 
 @pytest.mark.parametrize("window, criterion", [(5, 0.9), (3, 0.5), (1, 1.0), (8, 0.75)])

@@ -46,9 +46,12 @@ def terminal_accuracy(rewards: ArrayLike, window: int = 5) -> float:
 
 
 def mar_auc(mar: ArrayLike) -> float:
-    """Area under the MAR curve per iteration (mean height), comparable across lengths."""
+    """Area under the MAR curve per iteration (mean height), comparable across lengths.
+
+    Summed in trial order (not NumPy's pairwise sum), so that ``session_metrics`` summing a
+    whole batch's columns gets the same bits and both exports write the same digits."""
     mar = np.asarray(mar, dtype=float)
-    return float(mar.mean()) if len(mar) else float("nan")
+    return float(np.cumsum(mar)[-1] / len(mar)) if len(mar) else float("nan")
 
 
 def word_paid_off(words: ArrayLike, rewards: ArrayLike) -> np.ndarray:
@@ -151,7 +154,8 @@ def session_metrics(rewards: ArrayLike, paid_off: ArrayLike, window: int = 5, cr
             "mean_reward": rewards.sum(axis=0) / iterations,
             "terminal_accuracy": (rewarded & last).sum(axis=0) / last.sum(axis=0),
             "human_accuracy": np.where(known.any(axis=0), (rewarded & known).sum(axis=0) / known.sum(axis=0), np.nan),
-            "mar_auc": np.where(running, mar, 0.0).sum(axis=0) / iterations,
+            # cumsum adds in trial order whatever the batch's shape (a one-column sum would be pairwise)
+            "mar_auc": np.cumsum(np.where(running, mar, 0.0), axis=0)[-1] / iterations,
             "converged": converged,
             "convergence_time": np.where(converged, first, np.nan),
             "survival_time": np.where(converged, first, iterations.astype(float)),
