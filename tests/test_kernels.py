@@ -8,6 +8,8 @@ batches of several study set-ups must record the same trials both ways.
 from __future__ import annotations
 
 import copy
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -220,3 +222,22 @@ def test_vocabularies(size):
         compiled_words = vocabularies(size, 9, sessions)
     assert numpy_words[:] == compiled_words[:]
     assert all(len(set(words)) == size for words in compiled_words[:])
+
+
+_LOAD_A_KERNEL = """
+import sys
+import numpy as np
+from babblelab import kernels
+from babblelab.mind import rng
+with kernels.using(True):
+    rng.Streams(7, np.arange(3)).uniform("policy", np.arange(3), np.arange(3))
+print("numba" in sys.modules, "scipy.linalg" in sys.modules)
+import scipy.linalg
+print(scipy.linalg.solve(np.eye(2), np.ones(2)).tolist())
+"""
+
+
+def test_loading_the_compiled_rules_leaves_scipy_linalg_importable():
+    """numba's BLAS probe is kept from importing scipy.linalg (a fifth of a second), and only while it runs."""
+    out = subprocess.run([sys.executable, "-c", _LOAD_A_KERNEL], check=True, capture_output=True, text=True).stdout
+    assert out.split("\n")[:2] == ["True False", "[1.0, 1.0]"]

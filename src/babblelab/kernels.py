@@ -63,7 +63,41 @@ def _numba() -> Any:
     os.environ.setdefault("NUMBA_CACHE_DIR", str(_cache_dir()))
     import numba
 
+    if "numba.np.arraymath" not in sys.modules:
+        with _without(_BLAS_PROBE):
+            import numba.np.arraymath
     return numba
+
+
+# numba's array rules probe for a BLAS by importing scipy.linalg (about 0.2 s of CPU) when the
+# first kernel loads; no kernel of ours uses BLAS, so the probe is made to find none, unless
+# scipy.linalg is loaded already (then the probe costs nothing and finds it).
+_BLAS_PROBE = "scipy.linalg"
+
+
+class _RefuseImport:
+    """A finder that refuses to import one package (and its submodules) while it is installed."""
+
+    def __init__(self, package: str):
+        self.package = package
+
+    def find_spec(self, name: str, path: Any = None, target: Any = None) -> None:
+        if name == self.package or name.startswith(self.package + "."):
+            raise ImportError(f"{name} is not imported while the compiled rules load")
+        return None
+
+
+@contextmanager
+def _without(package: str) -> Iterator[None]:
+    if package in sys.modules:
+        yield
+        return
+    finder = _RefuseImport(package)
+    sys.meta_path.insert(0, finder)
+    try:
+        yield
+    finally:
+        sys.meta_path.remove(finder)
 
 
 class Kernel:
