@@ -122,14 +122,16 @@ def test_consuming_an_object(random):
     assert_same_both_ways(motivation.consume_one, levels, rows, random.integers(0, 3, 250), 0.4)
 
 
-def test_atp_caregiver_over_many_trials(random):
+# 0.99 a trial: the stored scales pass 1e-100 after 51 trials and are folded back into the traces.
+@pytest.mark.parametrize("forgetting", [{"forgetting": 0.3}, {"forgetting": 0.99, "prospective_forgetting": 0.99}])
+def test_atp_caregiver_over_many_trials(random, forgetting):
     """Draws and learning of the atp model, with parameters per session and a shrinking batch."""
     study = default_study()
     sessions = np.arange(400)
     vocabulary = [tuple(f"w{k}" for k in range(6))] * len(sessions)
 
     def trials():
-        caregiver = load_caregiver("atp", {"alpha": np.linspace(0.1, 0.9, 400), "forgetting": 0.3})
+        caregiver = load_caregiver("atp", {"alpha": np.linspace(0.1, 0.9, 400), **forgetting})
         caregiver.reset(study, 5, sessions, vocabulary)
         draws = np.random.default_rng(1)  # the same robot's side both ways
         rows = sessions
@@ -143,7 +145,8 @@ def test_atp_caregiver_over_many_trials(random):
             caregiver.observe(rows, iteration, word, objects, reward, expression)
             record += [objects, chance]
             rows = rows[draws.random(len(rows)) < 0.97]
-        return record, caregiver.retrospective, caregiver.expectancy, caregiver.mediation, caregiver.identity_sum
+        return (record, caregiver.retrospective, caregiver.expectancy, caregiver.mediation, caregiver.identity_sum,
+                caregiver.scale_r, caregiver.scale_p)
 
     (numpy_result, _), (compiled_result, _) = both_ways(trials)
     assert same_bits(numpy_result, compiled_result)

@@ -64,9 +64,11 @@ def learn(retrospective, expectancy, mediation, identity_sum, expecting, scale_r
                 row)
         _learn_retrospective(retrospective, scale_r[row], pairs[i], objects[i], reward[i], alpha[row])
         won = alpha[row] if reward[i] > 0 else 0.0
-        _learn_prospective(mediation, cue, scale_p[row], i, row, objects[i], won, c, error)
-        _learn_expectancy(expectancy, identity_sum, expecting, scale_p[row], row, pairs[i], expression[i], won, before,
-                          after)
+        # A zero step adds only zeros, which leave every trace as it is (none is ever -0.0).
+        if won != 0.0:
+            _learn_prospective(mediation, cue, scale_p[row], i, row, objects[i], won, c, error)
+            _learn_expectancy(expectancy, identity_sum, expecting, scale_p[row], row, pairs[i], expression[i], won,
+                              before, after)
 
 
 @step
@@ -74,13 +76,14 @@ def _forget(retrospective, expectancy, mediation, scale_r, scale_p, forgetting, 
     """Decay through the stored scales; a scale near underflow is folded back into its traces."""
     scale_r[row] *= 1.0 - forgetting
     scale_p[row] *= 1.0 - prospective_forgetting
-    words = retrospective.shape[0] // len(scale_r)
     if scale_r[row] < 1e-100:
+        words = retrospective.shape[0] // len(scale_r)  # here, not per row: an integer division is slow
         for pair in range(row * words, (row + 1) * words):
             for o in range(retrospective.shape[1]):
                 retrospective[pair, o] *= scale_r[row]
         scale_r[row] = 1.0
     if scale_p[row] < 1e-100:
+        words = retrospective.shape[0] // len(scale_r)
         for e in range(expectancy.shape[0]):
             for pair in range(row * words, (row + 1) * words):
                 expectancy[e, pair] *= scale_p[row]
