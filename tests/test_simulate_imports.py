@@ -7,8 +7,8 @@ import json
 import subprocess
 import sys
 
-NOT_NEEDED = ("scipy.stats", "scipy.stats._stats_py", "sqlalchemy", "babblelab.server.reminders",
-              "babblelab.analysis")
+NOT_NEEDED = ("scipy.stats", "scipy.stats._stats_py", "pandas", "matplotlib", "statsmodels", "sqlalchemy",
+              "babblelab.server.reminders", "babblelab.analysis")
 
 # The whole command in a fresh interpreter (a test process has imported everything already);
 # it prints the summary, then the unneeded modules that were loaded.
@@ -23,10 +23,15 @@ print(json.dumps({{"code": code, "summary": json.loads(summary.getvalue()),
 """
 
 
-def test_simulate_runs_its_summary_without_importing_scipy_stats_or_the_server():
-    finished = subprocess.run([sys.executable, "-c", PROGRAM], capture_output=True, text=True, timeout=300)
+def printed_by(program: str) -> str:
+    """What ``program`` prints in a fresh interpreter."""
+    finished = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True, timeout=300)
     assert finished.returncode == 0, finished.stderr[-2000:]
-    printed = json.loads(finished.stdout.splitlines()[-1])
+    return finished.stdout
+
+
+def test_simulate_runs_its_summary_without_importing_scipy_stats_or_the_server():
+    printed = json.loads(printed_by(PROGRAM).splitlines()[-1])
     assert printed["code"] == 0
     effect = printed["summary"]["effect"]
     assert effect["outcome"] == "mean_reward" and len(effect["ci95"]) == 2  # Hedges' g and its interval ran
@@ -36,6 +41,11 @@ def test_simulate_runs_its_summary_without_importing_scipy_stats_or_the_server()
 def test_importing_the_simulator_and_its_summary_statistics_leaves_scipy_stats_out():
     program = ("import sys; import babblelab.simulate.run, babblelab.stats.scalar, babblelab.stats.survival; "
                "print('scipy.stats' in sys.modules)")
-    finished = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True, timeout=300)
-    assert finished.returncode == 0, finished.stderr[-2000:]
-    assert finished.stdout.strip() == "False"
+    assert printed_by(program).strip() == "False"
+
+
+def test_the_engine_and_the_live_session_import_no_scipy():
+    """Only Thompson sampling needs scipy.special in the mind: the default model runs without it."""
+    program = ("import sys; import babblelab.simulate.batch, babblelab.session, babblelab.mind.words; "
+               "print(sorted(name for name in sys.modules if name.startswith('scipy')))")
+    assert printed_by(program).strip() == "[]"

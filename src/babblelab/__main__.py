@@ -1,7 +1,5 @@
 """``python -m babblelab …`` is the same as the ``babblelab`` command."""
 
-import sys
+from babblelab.cli import console
 
-from babblelab.cli import main
-
-sys.exit(main())
+console()

@@ -7,6 +7,7 @@ room for a change is the module named after the command.
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import os
 import sys
@@ -69,5 +70,14 @@ def main(argv: list[str] | None = None) -> int:
         return 1
 
 
+def console() -> None:
+    """The ``babblelab`` executable: ``main``, then the process ends."""
+    code = main()
+    # Modules, compiled rules and results all live until the process ends; without this the
+    # collector walks every one of them once more at shutdown (about 0.2 s after a simulation).
+    gc.freeze()
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

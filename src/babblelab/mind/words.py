@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import special
 
 from babblelab import kernels
 from babblelab.mind import rng
@@ -101,6 +100,8 @@ def ucb1_scores(q: np.ndarray, pulls: np.ndarray, c: float) -> np.ndarray:
 
 def thompson_probabilities(wins: np.ndarray, pulls: np.ndarray) -> np.ndarray:
     """P(word w has the largest Beta(1 + wins, 1 + losses) draw), by quadrature on a grid."""
+    from scipy import special  # only Thompson sampling needs it, and importing it costs a process 0.2 s
+
     a = 1.0 + wins[..., None]
     b = 1.0 + (pulls - wins)[..., None]
     x = _THOMPSON_GRID[None, None, :]
@@ -153,6 +154,8 @@ def choose(policy: Policy, values: WordValues, rows: np.ndarray, need: np.ndarra
 
 def _thompson_draw(values: WordValues, rows: np.ndarray, need: np.ndarray, streams: rng.Streams,
                    iteration: np.ndarray) -> np.ndarray:
+    from scipy import special
+
     wins = values.of_need(values.wins, rows, need)
     losses = values.of_need(values.pulls, rows, need) - wins
     u = streams.uniform("policy", rows, iteration, np.arange(wins.shape[1]))
