@@ -27,11 +27,3 @@ def test_no_line_off_a_terminal_or_with_no_progress(monkeypatch):
         with cli.stage("summarising", enabled):
             pass
         assert stream.getvalue() == ""
-
-
-def test_writing_counts_each_session_as_it_is_written():
-    seen = []
-    items = cli.counted(iter("abc"), seen.append)
-    assert next(items) == "a" and seen == []  # counted once written, when the writer asks for the next
-    assert list(items) == ["b", "c"] and seen == [1, 1, 1]
-    assert list(cli.counted(iter("ab"), None)) == ["a", "b"]  # no progress bar: just the items

@@ -8,6 +8,7 @@ pseudonymous: they hold participant and session pseudonyms, never tokens.
 from __future__ import annotations
 
 import csv
+import io
 import json
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -126,6 +127,10 @@ DESCRIPTIONS = {
     "current_status": "That session's status on the export day: not_yet, due or late.",
     "next_due": "The day that session is due (programme time zone); empty when the programme is over.",
 }
+NOT_ENDED = "running"  # the end_reason of a session without a session_ended event
+# The event log's lines: these fields in this order, JSON with these separators.
+EVENT_LINE_FIELDS = ("study", "session", "participant", "seq", "type", "at", "data")
+JSON_SEPARATORS = (", ", ": ")
 SPREADSHEET_SAFETY = (f"A text cell that starts with {', '.join(repr(c) for c in FORMULA_STARTS)} is written with "
                       f"a leading {MARK} so that a spreadsheet shows it as text instead of running it as a formula; "
                       f"read_cell (babblelab.csvcells) or dropping that one {MARK} gives the raw text, which "
@@ -224,7 +229,7 @@ def session_row(record: SessionRecord, trials: list[dict] | None = None, probes:
     return {
         **_base(record), "perception": start["perception"], "caregiver": record.caregiver,
         "policy": start["policy"], "seed": start["seed"], "vocabulary": " ".join(start["vocabulary"]),
-        "iterations": summary.iterations, "end_reason": ended.data["reason"] if ended else "running",
+        "iterations": summary.iterations, "end_reason": ended.data["reason"] if ended else NOT_ENDED,
         "mean_reward": summary.mean_reward, "terminal_accuracy": summary.terminal_accuracy,
         "human_accuracy": summary.human_accuracy, "converged": summary.converged,
         "convergence_time": summary.convergence_time, "censored": summary.censored,
@@ -256,7 +261,8 @@ def _godspeed_cells(answers: dict) -> dict:
     return cells
 
 
-def _cell(value) -> str:
+def cell_text(value) -> str:
+    """The text of one table cell: "" for missing or NaN, true/false, repr of floats, safe text."""
     format_ = _CELL_FORMATS.get(type(value))  # the common types by one look-up: an export writes millions of cells
     return format_(value) if format_ is not None else _cell_of_a_subclass(value)
 
@@ -280,7 +286,29 @@ _CELL_FORMATS: dict[type, Callable[[Any], str]] = {
 }
 
 
-class _Table:
+def csv_field(cell: str) -> str:
+    """What the tables' CSV writer makes of one cell among several (quoted only when it must be)."""
+    buffer = io.StringIO()
+    csv.writer(buffer).writerow([cell, ""])  # a lone empty cell would be written as ""
+    return buffer.getvalue()[: -len(",\r\n")]
+
+
+def csv_fields(cells: list[str]) -> list[str]:
+    """``csv_field`` of each cell; the CSV writer sees them all at once and, when it quotes none
+    (the usual case), each field is its cell."""
+    buffer = io.StringIO()
+    csv.writer(buffer).writerow(cells)
+    if len(cells) > 1 and buffer.getvalue() == CSV_DELIMITER.join(cells) + CSV_LINE_END:
+        return cells
+    return list(map(csv_field, cells))
+
+
+CSV_DELIMITER, CSV_LINE_END = ",", "\r\n"  # csv.writer's defaults, which every table is written with
+
+
+class Table:
+    """A CSV table being written: its header on opening, then rows (dicts) or text already in CSV."""
+
     def __init__(self, path: Path, columns):
         self.file = path.open("w", newline="", encoding="utf-8")
         self.columns = columns
@@ -288,10 +316,19 @@ class _Table:
         self.writer.writerow(columns)
 
     def write(self, row: dict) -> None:
-        self.writer.writerow([_cell(row.get(c)) for c in self.columns])
+        self.writer.writerow([cell_text(row.get(c)) for c in self.columns])
 
     def close(self) -> None:
         self.file.close()
+
+
+def open_events(folder: Path):
+    return (folder / dataset.EVENTS_FILE).open("w", encoding="utf-8")
+
+
+def event_line(record: SessionRecord, event: Event) -> str:
+    values = (record.study, record.session, record.participant, event.seq, event.type, record.at(event.seq), event.data)
+    return json.dumps(dict(zip(EVENT_LINE_FIELDS, values)), separators=JSON_SEPARATORS) + "\n"
 
 
 def write_export(out_dir: str | Path, records: Iterable[SessionRecord], name: str = "BabbleLab export",
@@ -323,12 +360,21 @@ def write_export(out_dir: str | Path, records: Iterable[SessionRecord], name: st
     if probed:
         columns = {**columns, "probes": PROBE_COLUMNS}
     for kind, (names, rows) in (extra_tables or {}).items():
-        table = _Table(out / dataset.DATA_FOLDER / dataset.table_name(slug, kind), names)
+        table = Table(out / dataset.DATA_FOLDER / dataset.table_name(slug, kind), names)
         for row in rows:
             table.write(row)
         table.close()
         counts[kind] = len(rows)
         columns = {**columns, kind: names}
+    write_dataset_files(out, slug, columns, counts, simulated, name=name, description=description, study=study,
+                        materials=materials)
+    return counts
+
+
+def write_dataset_files(out: Path, slug: str, columns: dict[str, tuple[str, ...]], counts: dict, simulated: bool, *,
+                        name: str, description: str = "", study: Any = None,
+                        materials: dict[str, Any] | None = None) -> None:
+    """Everything of the dataset beside its tables (written already): materials, codebook, description, README."""
     for filename, content in (materials or {}).items():
         target = out / "materials" / filename
         target.parent.mkdir(parents=True, exist_ok=True)
@@ -340,28 +386,27 @@ def write_export(out_dir: str | Path, records: Iterable[SessionRecord], name: st
     _write_json(out / "dataset_description.json", dataset.description_document(name, text, simulated, variables, spec))
     (out / "README.md").write_text(dataset.readme(name, text, slug, counts, simulated, bool(materials), spec),
                                    encoding="utf-8")
-    return counts
 
 
 ALL_COLUMNS = TRIAL_COLUMNS + SESSION_COLUMNS + QUESTIONNAIRE_COLUMNS + PROBE_COLUMNS
-_COLUMNS = {"trials": TRIAL_COLUMNS, "sessions": SESSION_COLUMNS, "questionnaires": QUESTIONNAIRE_COLUMNS}
+TABLE_COLUMNS = {"trials": TRIAL_COLUMNS, "sessions": SESSION_COLUMNS, "questionnaires": QUESTIONNAIRE_COLUMNS}
 
 
 def _columns(include_external_ids: bool) -> dict[str, tuple[str, ...]]:
     if not include_external_ids:
-        return _COLUMNS
-    return {**_COLUMNS, "sessions": SESSION_COLUMNS + EXTERNAL_ID_COLUMNS}
+        return TABLE_COLUMNS
+    return {**TABLE_COLUMNS, "sessions": SESSION_COLUMNS + EXTERNAL_ID_COLUMNS}
 
 
 def _write_tables(folder: Path, records: Iterable[SessionRecord], slug: str, include_events: bool,
-                  columns: dict[str, tuple[str, ...]] = _COLUMNS) -> tuple[dict, bool]:
+                  columns: dict[str, tuple[str, ...]] = TABLE_COLUMNS) -> tuple[dict, bool]:
     """The three tables (and the event log) of some sessions into ``folder``, and a fourth of retention
     probes when any session has them; (counts, any simulated)."""
     folder.mkdir(parents=True, exist_ok=True)
-    tables = {kind: _Table(folder / dataset.table_name(slug, kind), names) for kind, names in columns.items()}
+    tables = {kind: Table(folder / dataset.table_name(slug, kind), names) for kind, names in columns.items()}
     counts = dict.fromkeys(tables, 0) | {"events": 0}
     simulated = False
-    events_file = (folder / dataset.EVENTS_FILE).open("w", encoding="utf-8") if include_events else None
+    events_file = open_events(folder) if include_events else None
     try:
         for record in records:
             simulated = simulated or record.simulated
@@ -369,7 +414,7 @@ def _write_tables(folder: Path, records: Iterable[SessionRecord], slug: str, inc
             for row in trials:
                 tables["trials"].write(row)
             if probes and "probes" not in tables:
-                tables["probes"] = _Table(folder / dataset.table_name(slug, "probes"), PROBE_COLUMNS)
+                tables["probes"] = Table(folder / dataset.table_name(slug, "probes"), PROBE_COLUMNS)
                 counts["probes"] = 0
             for row in probes:
                 tables["probes"].write(row)
@@ -383,10 +428,7 @@ def _write_tables(folder: Path, records: Iterable[SessionRecord], slug: str, inc
                 counts["questionnaires"] += 1
             if events_file:
                 for event in record.events:
-                    events_file.write(json.dumps({"study": record.study, "session": record.session,
-                                                  "participant": record.participant, "seq": event.seq,
-                                                  "type": event.type, "at": record.at(event.seq),
-                                                  "data": event.data}) + "\n")
+                    events_file.write(event_line(record, event))
                 counts["events"] += len(record.events)
     finally:
         for table in tables.values():
@@ -400,7 +442,7 @@ def _write_json(path: Path, document: Any, sort_keys: bool = False) -> None:
     path.write_text(json.dumps(document, indent=2, sort_keys=sort_keys, ensure_ascii=False) + "\n", encoding="utf-8")
 
 
-def _write_codebook(out: Path, slug: str, tables: dict[str, tuple[str, ...]] = _COLUMNS) -> None:
+def _write_codebook(out: Path, slug: str, tables: dict[str, tuple[str, ...]] = TABLE_COLUMNS) -> None:
     (out / dataset.CODEBOOK).parent.mkdir(parents=True, exist_ok=True)
     with (out / dataset.CODEBOOK).open("w", newline="", encoding="utf-8") as file:
         writer = SafeWriter(file)

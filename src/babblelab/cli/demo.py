@@ -24,15 +24,15 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from babblelab.export import write_export
-    from babblelab.simulate.run import plot_mar, records, simulate, summary
+    from babblelab.simulate.array_export import write_run
+    from babblelab.simulate.run import plot_mar, simulate, summary
     from babblelab.study import default_study
 
     study = default_study()
     result = simulate(study, "atp", [c.name for c in study.conditions], args.sessions, seed=0)
     report = summary(result)
     out = Path(args.out)
-    write_export(out, records(result), name="BabbleLab demo (simulated)", study=study)
+    write_run(out, result, name="BabbleLab demo (simulated)", study=study)
     figures = plot_mar(result, out / "mar")
     (out / "summary.json").write_text(json.dumps(report, indent=2) + "\n")
     _print(report, figures)

@@ -140,19 +140,10 @@ def stage(what: str, enabled: bool):
         print(f" {time.perf_counter() - started:.1f} s", file=sys.stderr, flush=True)
 
 
-def counted(items, update):
-    """``items``, calling ``update(1)`` after each one (when there is a progress bar)."""
-    for item in items:
-        yield item
-        if update is not None:
-            update(1)
-
-
 def run(args) -> int:
     from babblelab.simulate.parallel import workers_option
     from babblelab.simulate.run import (
         plot_mar,
-        records,
         resolve_conditions,
         simulate,
         summary,
@@ -183,14 +174,14 @@ def run(args) -> int:
     with stage("summarising", not args.no_progress):
         report = summary(result, started)
     if args.out:
-        from babblelab.export import write_export
+        from babblelab.simulate.array_export import write_run
 
         out = Path(args.out)
         update, close = progress_bar(result.sessions, not args.no_progress, desc="writing")
         try:
             # The config is part of the data: analyze reads the MAR window and criterion from it.
-            write_export(out, counted(records(result), update), name=f"{study.title} (simulated)", study=study,
-                         materials={"study.json": study.model_dump(mode="json")})
+            write_run(out, result, name=f"{study.title} (simulated)", study=study,
+                      materials={"study.json": study.model_dump(mode="json")}, progress=update)
         finally:
             close()
         with stage("plotting", not args.no_progress):

@@ -118,12 +118,26 @@ class Vocabularies(Sequence[tuple[str, ...]]):
         if self._fixed is not None:
             return self._fixed
         assert self._codes is not None, "a vocabulary is either fixed or coded"
-        syllables, _ = syllable_table()
-        return tuple(syllables[c // len(syllables)] + syllables[c % len(syllables)] for c in self._codes[row].tolist())
+        return tuple(map(_spelled, self._codes[row].tolist()))
+
+    def indexed(self, low: int, high: int) -> tuple[np.ndarray, list[str]]:
+        """The words of sessions ``low .. high − 1`` as (sessions, size) indices into a list of
+        distinct words, each spelled once: what a writer of many sessions' words needs."""
+        if self._fixed is not None:
+            return np.broadcast_to(np.arange(len(self._fixed)), (high - low, len(self._fixed))), list(self._fixed)
+        assert self._codes is not None, "a vocabulary is either fixed or coded"
+        distinct, where = np.unique(self._codes[low:high], return_inverse=True)
+        return where.reshape(high - low, -1), list(map(_spelled, distinct.tolist()))
 
     @classmethod
     def repeated(cls, words: tuple[str, ...], count: int) -> Vocabularies:
         return cls(fixed=tuple(words), count=count)
+
+
+def _spelled(code: int) -> str:
+    """The word of a code: its first syllable's index times the syllables' count, plus its second's."""
+    syllables, _ = syllable_table()
+    return syllables[code // len(syllables)] + syllables[code % len(syllables)]
 
 
 def vocabularies(size: int, seed: int, sessions: ArrayLike) -> Vocabularies:

@@ -23,6 +23,8 @@ from babblelab.session.session import view_seeds
 if TYPE_CHECKING:
     from babblelab.study.config import Study
 
+# The events of one trial, in order; a session's log is session_started, these per trial, then session_ended.
+TRIAL_EVENTS = ("need_expressed", "babbled", "object_given", "outcome")
 _TRIAL_FIELDS = ("iteration", "need", "ticks", "word", "p_word", "word_known", "object", "p_object", "reward",
                  "expression", "satisfied_need", "predicted_need", "mar", "end_reason", "view_seed")
 
@@ -86,16 +88,20 @@ class BatchResult:
         assert self.levels is not None and self.motivation is not None, "events need the recorded levels"
         trials.levels, trials.motivation = self.levels[:n, i], self.motivation[:n, i]
         for t in range(n):
-            seed = trials.view_seed[t]
-            view = None if seed < 0 else {"kind": "rendered", "seed": int(seed)}
             log += [ev.need_expressed(study, trials, t), ev.babbled(robot_vocabulary, trials, t),
-                    ev.object_given(trials.iteration[t], study.objects[int(trials.object[t])].id, view, None),
+                    ev.object_given(trials.iteration[t], study.objects[int(trials.object[t])].id,
+                                    view_of(trials.view_seed[t]), None),
                     ev.outcome(study, trials, t)]
-            types += ["need_expressed", "babbled", "object_given", "outcome"]
+            types += TRIAL_EVENTS
             if trials.end_reason[t]:
                 log.append(ev.session_ended(trials.iteration[t], trials.end_reason[t]))
                 types.append("session_ended")
         return [Event(seq, kind, data) for seq, (kind, data) in enumerate(zip(types, log))]
+
+
+def view_of(seed: int) -> dict | None:
+    """The logged view of a trial's object: the rendered picture's seed, or None without pictures (seed −1)."""
+    return None if seed < 0 else {"kind": "rendered", "seed": int(seed)}
 
 
 # Small integer types keep the record (T × S per field) cheap to write and to hold.

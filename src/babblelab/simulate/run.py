@@ -271,6 +271,14 @@ def _rate(iterations: int, seconds: float) -> float | None:
     return iterations / seconds if seconds > 0 else None
 
 
+def session_pseudonym(seed: int, session: int) -> str:
+    return f"sim-{seed}-{session}"
+
+
+def participant_pseudonym(seed: int, session: int) -> str:
+    return f"model-{seed}-{session}"
+
+
 def records(run: SimulationRun):
     """Export records of every simulated session (pseudonymous ids derived from the seed)."""
     from babblelab.export import SessionRecord
@@ -278,9 +286,9 @@ def records(run: SimulationRun):
     end = run.study.end
     for chunks in run.batches.values():
         for batch in chunks:
-            for i, session in enumerate(batch.sessions):
-                yield SessionRecord(study=run.study.slug, session=f"sim-{run.seed}-{int(session)}",
-                                    participant=f"model-{run.seed}-{int(session)}", events=batch.events(i),
+            for i, session in enumerate(batch.sessions.tolist()):
+                yield SessionRecord(study=run.study.slug, session=session_pseudonym(run.seed, session),
+                                    participant=participant_pseudonym(run.seed, session), events=batch.events(i),
                                     simulated=True, caregiver=run.caregiver, window=end.window,
                                     criterion=end.criterion)
 

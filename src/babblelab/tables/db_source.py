@@ -103,7 +103,7 @@ def _questionnaire_rows(record: export.SessionRecord) -> list[dict]:
 def _table(records, rows_of, columns, name: str) -> pd.DataFrame:
     # Cells go through the CSV writer's own formatting (true/false, repr of floats, "" for
     # missing) and then the folder loader's typing, so both sources give identical frames.
-    cells = [[export._cell(row.get(column)) for column in columns] for record in records for row in rows_of(record)]
+    cells = [[export.cell_text(row.get(column)) for column in columns] for record in records for row in rows_of(record)]
     return load._typed(pd.DataFrame(cells, columns=list(columns), dtype=str), name)
 
 

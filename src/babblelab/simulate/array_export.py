@@ -1,0 +1,486 @@
+"""A simulated run's export written from its batches' arrays, a whole column at a time.
+
+``export.write_export`` builds each session's event log and turns every event into a JSON
+line and every trial into a CSV row, one value at a time; for a large run that is most of the
+command's time. This writer writes the same files, byte for byte (tests compare them), from
+the arrays the batches already hold:
+
+- each column's distinct values are formatted once, by the functions the event-based writer
+  uses (``export.cell_text`` and ``export.csv_field`` for table cells, ``json.dumps`` for event
+  values), and each row picks its text by index;
+- the tables' columns are export's own lists; each event's keys, in order, are read from one
+  session's log as the batch's event builders write it;
+- sessions go out in chunks of ``WRITE_CHUNK``, so memory stays bounded however many there are.
+
+Set-ups it does not cover are written by the event-based writer instead (``write_run``): a batch
+without the recorded need levels, an event key or a table column this writer has no array for.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from json.encoder import encode_basestring_ascii  # what json.dumps encodes text with (ensure_ascii)
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from babblelab import dataset, export
+from babblelab.mind.feedback import EXPRESSIONS
+from babblelab.session import events as ev
+from babblelab.session.engine import END_REASONS
+from babblelab.simulate.batch import TRIAL_EVENTS, view_of
+from babblelab.simulate.run import participant_pseudonym, records, session_pseudonym
+
+if TYPE_CHECKING:
+    from babblelab.simulate.batch import BatchResult
+    from babblelab.simulate.run import SimulationRun
+
+WRITE_CHUNK = 1000  # sessions formatted at once: about 25 MB of text with the default study
+
+
+class NotCovered(Exception):
+    """The run has something this writer has no array for; the event-based writer writes it."""
+
+
+@dataclass(frozen=True)
+class Coded:
+    """A column of texts: per row, an index into a table of distinct texts."""
+
+    codes: np.ndarray
+    texts: list[str]
+
+
+Part = str | Coded  # a piece of every row: the same text in each, or a coded column
+
+
+def coded(values: np.ndarray, texts_of: Callable[[list], list[str]], value_of: Callable[[Any], Any] | None = None) -> Coded:
+    """The texts of ``values``: ``texts_of`` is given each distinct value once, as the Python
+    scalar ``tolist`` makes of it, or what ``value_of`` makes of that."""
+    values = np.ascontiguousarray(values).reshape(-1)
+    # Floats are told apart by their bits, so -0.0 and 0.0 (equal as numbers) keep their own texts.
+    keys = values.view(np.int64) if values.dtype == np.float64 else values
+    distinct, codes = np.unique(keys, return_inverse=True)
+    scalars = distinct.view(values.dtype).tolist()
+    return Coded(codes.reshape(-1), texts_of(scalars if value_of is None else list(map(value_of, scalars))))
+
+
+def rendered(parts: Sequence[Part], rows: int) -> str:
+    """The text of ``rows`` rows, each the concatenation of its pieces of ``parts``."""
+    return "".join(rendered_rows(parts, rows))
+
+
+def rendered_rows(parts: Sequence[Part], rows: int) -> list[str]:
+    columns = [np.array(slot.texts, dtype=object)[slot.codes].tolist() for slot in _slots(parts, rows)]
+    return columns[0] if len(columns) == 1 else list(map("".join, zip(*columns)))
+
+
+def _slots(parts: Sequence[Part], rows: int) -> list[Coded]:
+    """``parts`` as few coded columns: each constant text joins a neighbour's texts, and two
+    neighbours become one column when they share their codes or have few pairs of texts.
+    Joining costs one string per pair of texts; every column left costs one per row."""
+    most_pairs = min(max(rows // 4, 16), 1 << 14)
+    slots: list[Coded] = []
+    between = ""
+    for part in parts:
+        if isinstance(part, str):
+            between += part
+            continue
+        assert len(part.codes) == rows, "every coded column has one code per row"
+        if not slots:
+            slots.append(Coded(part.codes, [between + text for text in part.texts]))
+        elif slots[-1].codes is part.codes:
+            last = slots.pop()
+            slots.append(Coded(part.codes, [a + between + b for a, b in zip(last.texts, part.texts, strict=True)]))
+        elif len(slots[-1].texts) * len(part.texts) <= most_pairs:
+            last = slots.pop()
+            slots.append(Coded(last.codes * len(part.texts) + part.codes,
+                               [a + between + b for a in last.texts for b in part.texts]))
+        else:
+            slots[-1] = Coded(slots[-1].codes, [text + between for text in slots[-1].texts])
+            slots.append(part)
+        between = ""
+    if not slots:
+        return [Coded(np.zeros(rows, dtype=np.intp), [between])]
+    slots[-1] = Coded(slots[-1].codes, [text + between for text in slots[-1].texts])
+    return slots
+
+
+def _csv_row(cells: Iterable[Part]) -> list[Part]:
+    parts: list[Part] = []
+    for cell in cells:
+        parts += [cell, export.CSV_DELIMITER]
+    parts[-1] = export.CSV_LINE_END
+    return parts
+
+
+def _json_object(items: Iterable[tuple[str, Sequence[Part]]]) -> list[Part]:
+    item, key = export.JSON_SEPARATORS
+    parts: list[Part] = ["{"]
+    for name, value in items:
+        parts += [_json(name), key, *value, item]
+    parts[-1:] = ["}"] if len(parts) > 1 else ["{", "}"]
+    return parts
+
+
+def _json_list(columns: np.ndarray, value_of: Callable[[Any], Any] | None = None) -> list[Part]:
+    """A JSON list per row of ``columns`` (rows, items)."""
+    return _joined(columns, _jsons, value_of, export.JSON_SEPARATORS[0], "[", "]")
+
+
+def _joined(columns: np.ndarray, texts_of: Callable[[list], list[str]], value_of: Callable[[Any], Any] | None,
+            between: str, opening: str = "", closing: str = "") -> list[Part]:
+    """Per row of ``columns`` (rows, items), its items' texts with ``between`` between them."""
+    parts: list[Part] = [opening]
+    for k in range(columns.shape[1]):
+        parts += [coded(columns[:, k], texts_of, value_of), between]
+    if columns.shape[1]:
+        parts.pop()  # the last ``between``
+    return [*parts, closing]
+
+
+def _json(value: Any) -> str:
+    return json.dumps(value, separators=export.JSON_SEPARATORS)
+
+
+def _jsons(values: list) -> list[str]:
+    """``_json`` of each value. Text goes through json's own string encoder; numbers, flags and
+    None through one ``json.dumps`` of the list, split at its separators (their texts hold none)."""
+    if all(type(value) is str for value in values):
+        return list(map(encode_basestring_ascii, values))
+    if all(type(value) in (int, float, bool, type(None)) for value in values):
+        return _json(values)[1:-1].split(export.JSON_SEPARATORS[0]) if values else []
+    return list(map(_json, values))
+
+
+def _cell(value: Any) -> str:
+    return export.csv_field(export.cell_text(value))
+
+
+def _cells(values: list) -> list[str]:
+    return export.csv_fields(list(map(export.cell_text, values)))
+
+
+class _Chunk:
+    """Sessions ``low .. high − 1`` of one batch; its trial rows in session-then-trial order."""
+
+    def __init__(self, batch: BatchResult, low: int, high: int, seed: int):
+        self.batch, self.low, self.high, self.sessions = batch, low, high, high - low
+        self.iterations = batch.iterations[low:high]
+        if not self.iterations.all():
+            raise NotCovered("a session without trials")
+        running = np.arange(batch.trials["reward"].shape[0])[:, None] < self.iterations
+        self.session_of_row, self.trial_of_row = np.nonzero(running.T)
+        self.rows = len(self.trial_of_row)
+        self.column_of_row = self.session_of_row + low
+        self.ids = batch.sessions[low:high].tolist()
+        self.pseudonyms = [(session_pseudonym(seed, i), participant_pseudonym(seed, i)) for i in self.ids]
+
+    def trial(self, name: str) -> np.ndarray:
+        if name not in self.batch.trials:
+            raise NotCovered(f"the batch has no {name!r} column")
+        return self.batch.trials[name][self.trial_of_row, self.column_of_row]
+
+    def recorded(self, levels: np.ndarray | None) -> np.ndarray:
+        if levels is None:
+            raise NotCovered("the batch did not record need levels")
+        return levels[self.trial_of_row, self.column_of_row]
+
+    def each_trial(self, texts_by_trial: list[str]) -> Coded:
+        return Coded(self.trial_of_row, texts_by_trial)
+
+    @cached_property
+    def vocabulary(self) -> tuple[np.ndarray, list[str]]:
+        """(sessions, size) indices into the distinct words of these sessions' vocabularies."""
+        vocabulary = self.batch.vocabulary
+        indexed = getattr(vocabulary, "indexed", None)
+        if indexed is not None:
+            return indexed(self.low, self.high)
+        words = [vocabulary[i] for i in range(self.low, self.high)]
+        distinct = sorted({word for row in words for word in row})
+        index = {word: k for k, word in enumerate(distinct)}
+        return np.array([[index[word] for word in row] for row in words]), distinct
+
+    def words(self, texts_of: Callable[[list], list[str]]) -> Coded:
+        """Each trial's babbled word; its index is into its own session's vocabulary."""
+        indices, words = self.vocabulary
+        return coded(indices[self.session_of_row, self.trial("word")], texts_of, words.__getitem__)
+
+    def vocabularies(self, as_text: Callable[[np.ndarray, Callable[[int], str]], list[Part]]) -> list[str]:
+        """Per session, the text ``as_text`` makes of its words (their indices and the word of an index)."""
+        indices, words = self.vocabulary
+        return rendered_rows(as_text(indices, words.__getitem__), self.sessions)
+
+    @cached_property
+    def end_codes(self) -> np.ndarray:
+        return self.batch.trials["end_reason"][self.iterations - 1, np.arange(self.low, self.high)]
+
+    def metric(self, name: str) -> np.ndarray:
+        return self.batch.metrics[name][self.low:self.high]
+
+
+def _trial_cells(chunk: _Chunk, caregiver: str) -> dict[str, Part]:
+    """The trials table's cells, as the event-based writer's ``trial_rows`` gives them."""
+    study = chunk.batch.study
+    expression = coded(chunk.trial("expression"), _cells, lambda code: EXPRESSIONS[code])
+    return {
+        **_labels(chunk, caregiver, chunk.session_of_row),
+        "iteration": coded(chunk.trial("iteration"), _cells),
+        "need": coded(chunk.trial("need"), _cells, lambda code: study.needs[code]),
+        "word": chunk.words(_cells),
+        "p_word": coded(chunk.trial("p_word"), _cells),
+        "word_known": coded(chunk.trial("word_known"), _cells, bool),
+        "word_paid_off": coded(chunk.trial("word_paid_off"), _cells, bool),
+        "object": coded(chunk.trial("object"), _cells, lambda code: study.objects[code].id),
+        "reward": coded(chunk.trial("reward"), _cells),
+        "mar": coded(chunk.trial("mar"), _cells),
+        "expression": expression,
+        "sound": expression,
+        "predicted_need": coded(chunk.trial("predicted_need"),
+                                _cells, lambda code: study.needs[code] if code >= 0 else None),
+        "prompted_at": _cell(None),  # a simulated session has no clock
+        "given_at": _cell(None),
+        "reaction_time_ms": _cell(None),
+    }
+
+
+def _labels(chunk: _Chunk, caregiver: str, session_of_row: np.ndarray) -> dict[str, Part]:
+    """The cells that a session's row and its trials' rows share: whose, which condition, how run."""
+    batch = chunk.batch
+    return {"study": _cell(batch.study.slug), "study_version": _cell(None),
+            "participant": Coded(session_of_row, _cells([participant for _, participant in chunk.pseudonyms])),
+            "session": Coded(session_of_row, _cells([session for session, _ in chunk.pseudonyms])),
+            "condition": _cell(batch.condition), "feedback": _cell(batch.feedback), "pilot": _cell(False),
+            "simulated": _cell(True), "perception": _cell(batch.perception), "caregiver": _cell(caregiver),
+            "policy": _cell(batch.policy), "seed": _cell(batch.seed)}
+
+
+def _session_cells(chunk: _Chunk, caregiver: str) -> dict[str, Part]:
+    """The sessions table's cells, as the event-based writer's ``session_row`` gives them."""
+    each_session = np.arange(chunk.sessions)
+    converged = chunk.metric("converged")
+    return {
+        **_labels(chunk, caregiver, each_session),
+        # the space-separated words, then made a cell
+        "vocabulary": Coded(each_session, _cells(chunk.vocabularies(lambda indices, word: _joined(indices, list, word, " ")))),
+        "iterations": coded(chunk.iterations, _cells),
+        "end_reason": coded(chunk.end_codes, _cells, lambda code: END_REASONS[code] if code else export.NOT_ENDED),
+        "mean_reward": coded(chunk.metric("mean_reward"), _cells),
+        "terminal_accuracy": coded(chunk.metric("terminal_accuracy"), _cells),
+        "human_accuracy": coded(chunk.metric("human_accuracy"), _cells),
+        "converged": coded(converged, _cells),
+        "convergence_time": coded(chunk.metric("convergence_time"),
+                                  _cells, lambda time: None if time != time else int(time)),
+        "censored": coded(~converged, _cells),
+        "mar_auc": coded(chunk.metric("mar_auc"), _cells),
+        "started_at": _cell(None),
+        "ended_at": _cell(None),
+        "completion_code": _cell(None),
+        "programme_session": _cell(None),
+        "retention_probes": _cell(0),  # retention probes belong to programmes, whose export this is not
+        "retention_accuracy": _cell(None),
+    }
+
+
+def _table_parts(columns: Sequence[str], cells: dict[str, Part]) -> list[Part]:
+    missing = [name for name in columns if name not in cells]
+    if missing:
+        raise NotCovered(f"no array for the columns {', '.join(missing)}")
+    return _csv_row(cells[name] for name in columns)
+
+
+def _trial_event_values(chunk: _Chunk) -> dict[str, dict[str, Sequence[Part]]]:
+    """Per trial event type, the JSON text of each data key, as the batch's event builders log them."""
+    batch, study = chunk.batch, chunk.batch.study
+    iteration: list[Part] = [coded(chunk.trial("iteration"), _jsons)]
+    expression: list[Part] = [coded(chunk.trial("expression"), _jsons, lambda code: EXPRESSIONS[code])]
+    return {
+        "need_expressed": {"iteration": iteration,
+                           "need": [coded(chunk.trial("need"), _jsons, lambda code: study.needs[code])],
+                           "ticks": [coded(chunk.trial("ticks"), _jsons)],
+                           "levels": _json_list(chunk.recorded(batch.levels)),
+                           "motivation": _json_list(chunk.recorded(batch.motivation))},
+        "babbled": {"iteration": iteration, "word": [chunk.words(_jsons)],
+                    "p_word": [coded(chunk.trial("p_word"), _jsons)],
+                    "word_known": [coded(chunk.trial("word_known"), _jsons, bool)]},
+        "object_given": {"iteration": iteration,
+                         "object": [coded(chunk.trial("object"), _jsons, lambda code: study.objects[code].id)],
+                         "view": [coded(chunk.trial("view_seed"), _jsons, view_of)],
+                         "reaction_time_ms": [_json(None)]},
+        "outcome": {"iteration": iteration, "reward": [coded(chunk.trial("reward"), _jsons)],
+                    "expression": expression, "sound": expression,
+                    "satisfied_need": [coded(chunk.trial("satisfied_need"), _jsons, lambda code: study.needs[code])],
+                    "predicted_need": [coded(chunk.trial("predicted_need"),
+                                             _jsons, lambda code: study.needs[code] if code >= 0 else None)],
+                    "mar": [coded(chunk.trial("mar"), _jsons)]},
+    }
+
+
+@dataclass(frozen=True)
+class _EventShape:
+    """How one batch's event builders lay out their data: each event type's keys in order, and
+    the session_started values its sessions share."""
+
+    keys: dict[str, list[str]]
+    started: dict[str, Any]
+
+    @classmethod
+    def of(cls, batch: BatchResult) -> _EventShape:
+        if batch.levels is None or batch.motivation is None:
+            raise NotCovered("the batch did not record need levels")
+        log = batch.events(0)
+        types = [event.type for event in log]
+        trials = int(batch.iterations[0])
+        if types[: 1 + len(TRIAL_EVENTS) * trials] != ["session_started", *TRIAL_EVENTS * trials]:
+            raise NotCovered(f"a session's log is not session_started, then {', '.join(TRIAL_EVENTS)} per trial")
+        keys = {event.type: list(event.data) for event in reversed(log)}
+        keys.setdefault("session_ended", list(ev.session_ended(1, 1)))
+        return cls(keys, log[0].data)
+
+
+_PER_SESSION_START_KEYS = ("session_index", "vocabulary")  # the other session_started values are the batch's
+
+
+def _data(shape: _EventShape, kind: str, values: Mapping[str, Sequence[Part]]) -> list[Part]:
+    missing = [key for key in shape.keys[kind] if key not in values]
+    if missing:
+        raise NotCovered(f"no array for the {kind} keys {', '.join(missing)}")
+    return _json_object((key, values[key]) for key in shape.keys[kind])
+
+
+def _event_line(chunk: _Chunk, session_of_row: np.ndarray, seq: Part, kind: str, data: list[Part]) -> list[Part]:
+    sessions = _jsons([session for session, _ in chunk.pseudonyms])
+    participants = _jsons([participant for _, participant in chunk.pseudonyms])
+    fields: dict[str, Sequence[Part]] = {
+        "study": [_json(chunk.batch.study.slug)], "session": [Coded(session_of_row, sessions)],
+        "participant": [Coded(session_of_row, participants)], "seq": [seq], "type": [_json(kind)],
+        "at": [_json(None)],  # a simulated session has no clock
+        "data": data}
+    return [*_json_object((name, fields[name]) for name in export.EVENT_LINE_FIELDS), "\n"]
+
+
+def _session_lines(chunk: _Chunk, shape: _EventShape) -> tuple[list[str], list[str]]:
+    """Each session's session_started line and its session_ended line."""
+    each_session = np.arange(chunk.sessions)
+    batch = chunk.batch
+    started: dict[str, Sequence[Part]] = {key: [_json(value)] for key, value in shape.started.items() if key not in _PER_SESSION_START_KEYS}
+    started["session_index"] = [Coded(each_session, _jsons(chunk.ids))]
+    started["vocabulary"] = [Coded(each_session, chunk.vocabularies(_json_list))]
+    last = chunk.iterations - 1
+    columns = np.arange(chunk.low, chunk.high)
+    ended = {"iteration": [coded(batch.trials["iteration"][last, columns], _jsons)],
+             "reason": [coded(chunk.end_codes, _jsons, lambda code: END_REASONS[code])]}
+    per_trial = len(TRIAL_EVENTS)
+    end_seq = Coded(each_session, _jsons([1 + per_trial * n for n in chunk.iterations.tolist()]))
+    return (rendered_rows(_event_line(chunk, each_session, _json(0), "session_started",
+                                      _data(shape, "session_started", started)), chunk.sessions),
+            rendered_rows(_event_line(chunk, each_session, end_seq, "session_ended",
+                                      _data(shape, "session_ended", ended)), chunk.sessions))
+
+
+def _events_parts(chunk: _Chunk, shape: _EventShape) -> list[Part]:
+    """Every event line of the chunk's sessions, in log order, as pieces of its trial rows: the
+    first trial of a session carries its session_started line, the last its session_ended."""
+    started, ended = _session_lines(chunk, shape)
+    first = chunk.trial_of_row == 0
+    last = chunk.trial_of_row == chunk.iterations[chunk.session_of_row] - 1
+    finished = (chunk.end_codes > 0)[chunk.session_of_row]
+    parts: list[Part] = [Coded(np.where(first, chunk.session_of_row + 1, 0), ["", *started])]
+    values = _trial_event_values(chunk)
+    steps = int(chunk.trial_of_row.max()) + 1
+    for k, kind in enumerate(TRIAL_EVENTS):
+        seq = chunk.each_trial(_jsons([1 + len(TRIAL_EVENTS) * t + k for t in range(steps)]))
+        parts += _event_line(chunk, chunk.session_of_row, seq, kind, _data(shape, kind, values[kind]))
+    parts.append(Coded(np.where(last & finished, chunk.session_of_row + 1, 0), ["", *ended]))
+    return parts
+
+
+@dataclass
+class _Written:
+    trials: str
+    sessions: str
+    events: str
+    event_count: int
+
+
+def _chunk_text(chunk: _Chunk, caregiver: str, shape: _EventShape) -> _Written:
+    events = rendered(_events_parts(chunk, shape), chunk.rows)
+    count = chunk.sessions + len(TRIAL_EVENTS) * chunk.rows + int((chunk.end_codes > 0).sum())
+    return _Written(rendered(_table_parts(export.TRIAL_COLUMNS, _trial_cells(chunk, caregiver)), chunk.rows),
+                    rendered(_table_parts(export.SESSION_COLUMNS, _session_cells(chunk, caregiver)), chunk.sessions),
+                    events, count)
+
+
+def _chunks(run: SimulationRun) -> Iterable[_Chunk]:
+    for batches in run.batches.values():
+        for batch in batches:
+            for low in range(0, len(batch.sessions), WRITE_CHUNK):
+                yield _Chunk(batch, low, min(low + WRITE_CHUNK, len(batch.sessions)), run.seed)
+
+
+def write_run(out_dir: str | Path, run: SimulationRun, *, name: str, study: Any = None,
+              materials: dict[str, Any] | None = None, progress: Callable[[int], Any] | None = None) -> dict:
+    """Write ``run``'s export (the Psych-DS dataset of ``export.write_export``); ``progress(n)``
+    after every n sessions written. From the batches' arrays when this writer covers them all,
+    else from the sessions' event records."""
+    shapes = _shapes(run)
+    if shapes is None:
+        return export.write_export(out_dir, _counted(records(run), progress), name=name, study=study,
+                                   materials=materials)
+    return _write_arrays(Path(out_dir), run, shapes, name=name, study=study, materials=materials, progress=progress)
+
+
+def covers(run: SimulationRun) -> bool:
+    """Whether ``write_run`` writes this run from its arrays (else from its event records)."""
+    return _shapes(run) is not None
+
+
+def _shapes(run: SimulationRun) -> dict[int, _EventShape] | None:
+    """Each batch's event shape, or None when this writer does not cover the run (checked
+    before anything is written: one session of each condition has every piece of a chunk)."""
+    try:
+        shapes = {id(batch): _EventShape.of(batch) for batches in run.batches.values() for batch in batches}
+        for batches in run.batches.values():
+            _chunk_text(_Chunk(batches[0], 0, 1, run.seed), run.caregiver, shapes[id(batches[0])])
+    except NotCovered:
+        return None
+    return shapes
+
+
+def _write_arrays(out: Path, run: SimulationRun, shapes: dict[int, _EventShape], *, name: str, study: Any,
+                  materials: dict[str, Any] | None, progress: Callable[[int], Any] | None) -> dict:
+    folder = out / dataset.DATA_FOLDER
+    folder.mkdir(parents=True, exist_ok=True)
+    slug = study.slug if study is not None else run.study.slug
+    tables = {kind: export.Table(folder / dataset.table_name(slug, kind), columns)
+              for kind, columns in export.TABLE_COLUMNS.items()}
+    counts = dict.fromkeys(tables, 0) | {"events": 0}
+    try:
+        with export.open_events(folder) as events:
+            for chunk in _chunks(run):
+                written = _chunk_text(chunk, run.caregiver, shapes[id(chunk.batch)])
+                tables["trials"].file.write(written.trials)
+                tables["sessions"].file.write(written.sessions)
+                events.write(written.events)
+                counts["trials"] += chunk.rows
+                counts["sessions"] += chunk.sessions
+                counts["events"] += written.event_count
+                if progress is not None:
+                    progress(chunk.sessions)
+    finally:
+        for table in tables.values():
+            table.close()
+    export.write_dataset_files(out, slug, export.TABLE_COLUMNS, counts, True, name=name, study=study,
+                               materials=materials)
+    return counts
+
+
+def _counted(items: Iterable, progress: Callable[[int], Any] | None):
+    """``items``, calling ``progress(1)`` after each one has been written (the writer asks for the next)."""
+    for item in items:
+        yield item
+        if progress is not None:
+            progress(1)
