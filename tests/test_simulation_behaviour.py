@@ -8,7 +8,7 @@ import pytest
 from babblelab.caregivers import load_caregiver
 from babblelab.dataset import find_table
 from babblelab.simulate.batch import run_batch
-from babblelab.simulate.run import simulate, summary, with_feedback_condition
+from babblelab.simulate.run import mean_mar_by_iteration, simulate, summary, with_feedback_condition
 from babblelab.study import default_study
 
 
@@ -53,6 +53,31 @@ def test_atp_learns_more_under_dot():
     assert low > 0  # the interval excludes no effect
     # the documented default is calibrated into the DOT meta-analysis range (McCormack et al. 2019)
     assert 0.57 < effect["hedges_g"] < 1.30
+
+
+def test_mean_mar_by_iteration_is_nanmean_and_nanstd_over_the_running_sessions():
+    study = default_study().with_overrides(end={"rule": "converged", "max_iterations": 60})
+    # Oracle sessions all converge within a few trials, wsls sessions one after another.
+    batches = [run_batch(study, "dot", load_caregiver(caregiver), 4, np.arange(first, first + 300))
+               for first, caregiver in ((0, "wsls"), (300, "oracle"))]
+    mar = np.concatenate([b.trials["mar"] for b in batches], axis=1)
+    running = (~np.isnan(mar)).sum(axis=1)
+    curve = mean_mar_by_iteration(batches)
+    assert curve["n_running"] == running.tolist() and curve["iteration"] == list(range(1, 61))
+    assert curve["mean"] == np.nanmean(mar, axis=1).tolist()  # bit for bit
+    assert curve["sd"] == np.nanstd(mar, axis=1, ddof=1).tolist()
+    assert len(set(curve["n_running"])) > 10
+    oracle = mean_mar_by_iteration(batches[1:])  # the iterations after every session ended are left out
+    last = int((~np.isnan(batches[1].trials["mar"])).sum(axis=0).max())
+    assert oracle["iteration"] == list(range(1, last + 1)) and last < 60
+
+
+def test_mean_mar_by_iteration_of_one_session_is_its_mar_without_sd():
+    study = default_study().with_overrides(end={"rule": "converged", "max_iterations": 60})
+    alone = run_batch(study, "dot", load_caregiver("random"), 4, np.arange(1))
+    curve = mean_mar_by_iteration([alone])
+    assert curve["mean"] == alone.trials["mar"][:, 0].tolist() and curve["n_running"] == [1] * 60
+    assert curve["sd"] == [None] * 60
 
 
 def test_summary_has_the_promised_keys():

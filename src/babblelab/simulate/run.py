@@ -165,15 +165,23 @@ def _session_metrics(batches) -> dict[str, np.ndarray]:
 
 
 def mean_mar_by_iteration(batches) -> dict[str, list]:
-    """Mean and SD of MAR at each iteration over the sessions still running, and their number."""
+    """Mean and SD of MAR at each iteration over the sessions still running, and their number:
+    the figures of ``np.nanmean`` and ``np.nanstd(ddof=1)`` (tested equal), from one copy of the
+    matrix instead of the four those make."""
     mar = np.concatenate([b.trials["mar"] for b in batches], axis=1)
-    running = (~np.isnan(mar)).sum(axis=1)
+    ended = np.isnan(mar)
+    running = mar.shape[1] - ended.sum(axis=1)
     keep = running > 0
-    with np.errstate(invalid="ignore"):
-        mean = np.nanmean(np.where(keep[:, None], mar, 0.0), axis=1)
-        sd = np.nanstd(np.where(keep[:, None], mar, 0.0), axis=1, ddof=1)
-    return {"iteration": (np.flatnonzero(keep) + 1).tolist(), "mean": mean[keep].tolist(),
-            "sd": [None if np.isnan(v) else float(v) for v in sd[keep]], "n_running": running[keep].tolist()}
+    mar, ended, running = mar[keep], ended[keep], running[keep]
+    mar[ended] = 0.0
+    mean = mar.sum(axis=1) / running
+    mar -= mean[:, None]
+    mar[ended] = 0.0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        variance = (mar * mar).sum(axis=1) / (running - 1)
+    sd = np.sqrt(np.where(running > 1, variance, np.nan))
+    return {"iteration": (np.flatnonzero(keep) + 1).tolist(), "mean": mean.tolist(),
+            "sd": [None if np.isnan(v) else float(v) for v in sd], "n_running": running.tolist()}
 
 
 def _median_time(metrics: dict) -> float | None:
