@@ -29,6 +29,9 @@ class _ClassStudy:
 
     needs: list[str]
     objects: list[_Object]
+    seed: int
+    """Seeds the robot's visual development too: each evaluation seed is a robot grown up on its
+    own views, so the spread over seeds includes the codebook's (about ±0.04 on the shaded folder)."""
 
 
 def rendered_dataset(classes: Sequence[str], views_per_class: int, seed: int,
@@ -65,7 +68,7 @@ def evaluate(images: Mapping[str, Sequence[np.ndarray]], train_per_class: int, s
     if len(classes) < 2:
         raise ValueError(f"need images of at least 2 object classes, got {len(classes)}")
     train, test = split_train_test(images, train_per_class, seed)
-    study = _ClassStudy(needs=list(classes), objects=[_Object(c, c) for c in classes])
+    study = _ClassStudy(needs=list(classes), objects=[_Object(c, c) for c in classes], seed=seed)
     robot = SiftPerceiver(study, np.array([0]), seed, params)
     timings: list[tuple[float, float]] = []  # (wall, CPU of this thread) seconds per image
     for k in range(train_per_class):
