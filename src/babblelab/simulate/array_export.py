@@ -60,12 +60,33 @@ Part = str | Coded  # a piece of every row: the same text in each, or a coded co
 def coded(values: np.ndarray, texts_of: Callable[[list], list[str]], value_of: Callable[[Any], Any] | None = None) -> Coded:
     """The texts of ``values``: ``texts_of`` is given each distinct value once, as the Python
     scalar ``tolist`` makes of it, or what ``value_of`` makes of that."""
+    codes, scalars = distinct(values)
+    return Coded(codes, texts_of(scalars if value_of is None else list(map(value_of, scalars))))
+
+
+def distinct(values: np.ndarray) -> tuple[np.ndarray, list]:
+    """(per value, the index of its distinct value; the distinct values as Python scalars)."""
     values = np.ascontiguousarray(values).reshape(-1)
+    if values.dtype.kind in "iub" and len(values):
+        low = int(values.min())
+        span = int(values.max()) - low + 1
+        if span <= 4 * len(values) + 64:  # small integers (codes, counts): a table instead of a sort
+            kept, codes = _present(values.astype(np.intp) - low, span)
+            return codes, (kept + low).astype(values.dtype).tolist()
     # Floats are told apart by their bits, so -0.0 and 0.0 (equal as numbers) keep their own texts.
     keys = values.view(np.int64) if values.dtype == np.float64 else values
-    distinct, codes = np.unique(keys, return_inverse=True)
-    scalars = distinct.view(values.dtype).tolist()
-    return Coded(codes.reshape(-1), texts_of(scalars if value_of is None else list(map(value_of, scalars))))
+    kept, codes = np.unique(keys, return_inverse=True)
+    return codes.reshape(-1), kept.view(values.dtype).tolist()
+
+
+def _present(keys: np.ndarray, span: int) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct keys (0 <= key < span) in order, and each key's rank among them."""
+    seen = np.zeros(span, dtype=bool)
+    seen[keys] = True
+    kept = np.flatnonzero(seen)
+    rank = np.empty(span, dtype=np.intp)
+    rank[kept] = np.arange(len(kept))
+    return kept, rank[keys]
 
 
 def rendered(parts: Sequence[Part], rows: int) -> str:
@@ -78,35 +99,59 @@ def rendered_rows(parts: Sequence[Part], rows: int) -> list[str]:
     return columns[0] if len(columns) == 1 else list(map("".join, zip(*columns)))
 
 
+@dataclass
+class _Run:
+    """Neighbouring columns (each with the constant text before it) joined into one: each row's
+    code is that of its tuple of texts, among the tuples that occur."""
+
+    pieces: list[tuple[str, Coded]]
+    codes: np.ndarray
+    tuples: int
+
+    def joined(self, part: Coded, before: str, most: int) -> bool:
+        """Takes ``part`` in when at most ``most`` tuples then occur; False (and unchanged) if not."""
+        if part.codes is self.pieces[-1][1].codes:  # the same rows' texts: no new tuples
+            self.pieces.append((before, part))
+            return True
+        width = len(part.texts)
+        keys = self.codes.astype(np.int64) * width + part.codes
+        span = self.tuples * width
+        kept, codes = _present(keys, span) if span <= 4 * len(keys) + 64 else np.unique(keys, return_inverse=True)
+        if len(kept) > most:
+            return False
+        self.pieces.append((before, part))
+        self.codes, self.tuples = codes.reshape(-1), len(kept)
+        return True
+
+    def column(self, after: str) -> Coded:
+        """The run as one column, its texts built once per tuple from any row that has it."""
+        row_of = np.empty(self.tuples, dtype=np.intp)
+        row_of[self.codes] = np.arange(len(self.codes))  # any row with a tuple spells it
+        last = len(self.pieces) - 1
+        columns = [np.array([before + text + (after if k == last else "") for text in part.texts],
+                            dtype=object)[part.codes[row_of]].tolist()
+                   for k, (before, part) in enumerate(self.pieces)]
+        return Coded(self.codes, columns[0] if len(columns) == 1 else list(map("".join, zip(*columns))))
+
+
 def _slots(parts: Sequence[Part], rows: int) -> list[Coded]:
-    """``parts`` as few coded columns: each constant text joins a neighbour's texts, and two
-    neighbours become one column when they share their codes or have few pairs of texts.
-    Joining costs one string per pair of texts; every column left costs one per row."""
-    most_pairs = min(max(rows // 4, 16), 1 << 14)
-    slots: list[Coded] = []
+    """``parts`` as few coded columns: each constant text joins a neighbouring column, and
+    neighbouring columns join while few tuples of their texts occur in the rows. A column costs
+    a string per row when rendered; a joined one, a string per tuple that occurs."""
+    most = max(rows // 4, 16)
+    runs: list[_Run] = []
     between = ""
     for part in parts:
         if isinstance(part, str):
             between += part
             continue
         assert len(part.codes) == rows, "every coded column has one code per row"
-        if not slots:
-            slots.append(Coded(part.codes, [between + text for text in part.texts]))
-        elif slots[-1].codes is part.codes:
-            last = slots.pop()
-            slots.append(Coded(part.codes, [a + between + b for a, b in zip(last.texts, part.texts, strict=True)]))
-        elif len(slots[-1].texts) * len(part.texts) <= most_pairs:
-            last = slots.pop()
-            slots.append(Coded(last.codes * len(part.texts) + part.codes,
-                               [a + between + b for a in last.texts for b in part.texts]))
-        else:
-            slots[-1] = Coded(slots[-1].codes, [text + between for text in slots[-1].texts])
-            slots.append(part)
+        if not runs or not runs[-1].joined(part, between, most):
+            runs.append(_Run([(between, part)], part.codes, len(part.texts)))
         between = ""
-    if not slots:
+    if not runs:
         return [Coded(np.zeros(rows, dtype=np.intp), [between])]
-    slots[-1] = Coded(slots[-1].codes, [text + between for text in slots[-1].texts])
-    return slots
+    return [run.column(between if run is runs[-1] else "") for run in runs]
 
 
 def _csv_row(cells: Iterable[Part]) -> list[Part]:
@@ -149,9 +194,10 @@ def _json(value: Any) -> str:
 def _jsons(values: list) -> list[str]:
     """``_json`` of each value. Text goes through json's own string encoder; numbers, flags and
     None through one ``json.dumps`` of the list, split at its separators (their texts hold none)."""
-    if all(type(value) is str for value in values):
+    types = set(map(type, values))
+    if types <= {str}:
         return list(map(encode_basestring_ascii, values))
-    if all(type(value) in (int, float, bool, type(None)) for value in values):
+    if types <= {int, float, bool, type(None)}:
         return _json(values)[1:-1].split(export.JSON_SEPARATORS[0]) if values else []
     return list(map(_json, values))
 
@@ -177,12 +223,27 @@ class _Chunk:
         self.rows = len(self.trial_of_row)
         self.column_of_row = self.session_of_row + low
         self.ids = batch.sessions[low:high].tolist()
-        self.pseudonyms = [(session_pseudonym(seed, i), participant_pseudonym(seed, i)) for i in self.ids]
+        self._distinct: dict[str, tuple[np.ndarray, list]] = {}
+        self._pseudonyms = ([session_pseudonym(seed, i) for i in self.ids], [participant_pseudonym(seed, i) for i in self.ids])
+        self._texts: dict[Callable, tuple[list[str], list[str]]] = {}
+
+    def pseudonyms(self, texts_of: Callable[[list], list[str]]) -> tuple[list[str], list[str]]:
+        """The texts of the sessions' and the participants' pseudonyms (made once per format)."""
+        if texts_of not in self._texts:
+            self._texts[texts_of] = (texts_of(self._pseudonyms[0]), texts_of(self._pseudonyms[1]))
+        return self._texts[texts_of]
 
     def trial(self, name: str) -> np.ndarray:
         if name not in self.batch.trials:
             raise NotCovered(f"the batch has no {name!r} column")
         return self.batch.trials[name][self.trial_of_row, self.column_of_row]
+
+    def coded(self, name: str, texts_of: Callable[[list], list[str]], value_of: Callable[[Any], Any] | None = None) -> Coded:
+        """A trial column's texts (its distinct values found once, for the tables and the log alike)."""
+        if name not in self._distinct:
+            self._distinct[name] = distinct(self.trial(name))
+        codes, scalars = self._distinct[name]
+        return Coded(codes, texts_of(scalars if value_of is None else list(map(value_of, scalars))))
 
     def recorded(self, levels: np.ndarray | None) -> np.ndarray:
         if levels is None:
@@ -207,7 +268,10 @@ class _Chunk:
     def words(self, texts_of: Callable[[list], list[str]]) -> Coded:
         """Each trial's babbled word; its index is into its own session's vocabulary."""
         indices, words = self.vocabulary
-        return coded(indices[self.session_of_row, self.trial("word")], texts_of, words.__getitem__)
+        if "word in the vocabularies" not in self._distinct:
+            self._distinct["word in the vocabularies"] = distinct(indices[self.session_of_row, self.trial("word")])
+        codes, scalars = self._distinct["word in the vocabularies"]
+        return Coded(codes, texts_of([words[k] for k in scalars]))
 
     def vocabularies(self, as_text: Callable[[np.ndarray, Callable[[int], str]], list[Part]]) -> list[str]:
         """Per session, the text ``as_text`` makes of its words (their indices and the word of an index)."""
@@ -225,21 +289,21 @@ class _Chunk:
 def _trial_cells(chunk: _Chunk, caregiver: str) -> dict[str, Part]:
     """The trials table's cells, as the event-based writer's ``trial_rows`` gives them."""
     study = chunk.batch.study
-    expression = coded(chunk.trial("expression"), _cells, lambda code: EXPRESSIONS[code])
+    expression = chunk.coded("expression", _cells, lambda code: EXPRESSIONS[code])
     return {
         **_labels(chunk, caregiver, chunk.session_of_row),
-        "iteration": coded(chunk.trial("iteration"), _cells),
-        "need": coded(chunk.trial("need"), _cells, lambda code: study.needs[code]),
+        "iteration": chunk.coded("iteration", _cells),
+        "need": chunk.coded("need", _cells, lambda code: study.needs[code]),
         "word": chunk.words(_cells),
-        "p_word": coded(chunk.trial("p_word"), _cells),
-        "word_known": coded(chunk.trial("word_known"), _cells, bool),
-        "word_paid_off": coded(chunk.trial("word_paid_off"), _cells, bool),
-        "object": coded(chunk.trial("object"), _cells, lambda code: study.objects[code].id),
-        "reward": coded(chunk.trial("reward"), _cells),
-        "mar": coded(chunk.trial("mar"), _cells),
+        "p_word": chunk.coded("p_word", _cells),
+        "word_known": chunk.coded("word_known", _cells, bool),
+        "word_paid_off": chunk.coded("word_paid_off", _cells, bool),
+        "object": chunk.coded("object", _cells, lambda code: study.objects[code].id),
+        "reward": chunk.coded("reward", _cells),
+        "mar": chunk.coded("mar", _cells),
         "expression": expression,
         "sound": expression,
-        "predicted_need": coded(chunk.trial("predicted_need"),
+        "predicted_need": chunk.coded("predicted_need",
                                 _cells, lambda code: study.needs[code] if code >= 0 else None),
         "prompted_at": _cell(None),  # a simulated session has no clock
         "given_at": _cell(None),
@@ -251,8 +315,8 @@ def _labels(chunk: _Chunk, caregiver: str, session_of_row: np.ndarray) -> dict[s
     """The cells that a session's row and its trials' rows share: whose, which condition, how run."""
     batch = chunk.batch
     return {"study": _cell(batch.study.slug), "study_version": _cell(None),
-            "participant": Coded(session_of_row, _cells([participant for _, participant in chunk.pseudonyms])),
-            "session": Coded(session_of_row, _cells([session for session, _ in chunk.pseudonyms])),
+            "participant": Coded(session_of_row, chunk.pseudonyms(_cells)[1]),
+            "session": Coded(session_of_row, chunk.pseudonyms(_cells)[0]),
             "condition": _cell(batch.condition), "feedback": _cell(batch.feedback), "pilot": _cell(False),
             "simulated": _cell(True), "perception": _cell(batch.perception), "caregiver": _cell(caregiver),
             "policy": _cell(batch.policy), "seed": _cell(batch.seed)}
@@ -295,27 +359,27 @@ def _table_parts(columns: Sequence[str], cells: dict[str, Part]) -> list[Part]:
 def _trial_event_values(chunk: _Chunk) -> dict[str, dict[str, Sequence[Part]]]:
     """Per trial event type, the JSON text of each data key, as the batch's event builders log them."""
     batch, study = chunk.batch, chunk.batch.study
-    iteration: list[Part] = [coded(chunk.trial("iteration"), _jsons)]
-    expression: list[Part] = [coded(chunk.trial("expression"), _jsons, lambda code: EXPRESSIONS[code])]
+    iteration: list[Part] = [chunk.coded("iteration", _jsons)]
+    expression: list[Part] = [chunk.coded("expression", _jsons, lambda code: EXPRESSIONS[code])]
     return {
         "need_expressed": {"iteration": iteration,
-                           "need": [coded(chunk.trial("need"), _jsons, lambda code: study.needs[code])],
-                           "ticks": [coded(chunk.trial("ticks"), _jsons)],
+                           "need": [chunk.coded("need", _jsons, lambda code: study.needs[code])],
+                           "ticks": [chunk.coded("ticks", _jsons)],
                            "levels": _json_list(chunk.recorded(batch.levels)),
                            "motivation": _json_list(chunk.recorded(batch.motivation))},
         "babbled": {"iteration": iteration, "word": [chunk.words(_jsons)],
-                    "p_word": [coded(chunk.trial("p_word"), _jsons)],
-                    "word_known": [coded(chunk.trial("word_known"), _jsons, bool)]},
+                    "p_word": [chunk.coded("p_word", _jsons)],
+                    "word_known": [chunk.coded("word_known", _jsons, bool)]},
         "object_given": {"iteration": iteration,
-                         "object": [coded(chunk.trial("object"), _jsons, lambda code: study.objects[code].id)],
-                         "view": [coded(chunk.trial("view_seed"), _jsons, view_of)],
+                         "object": [chunk.coded("object", _jsons, lambda code: study.objects[code].id)],
+                         "view": [chunk.coded("view_seed", _jsons, view_of)],
                          "reaction_time_ms": [_json(None)]},
-        "outcome": {"iteration": iteration, "reward": [coded(chunk.trial("reward"), _jsons)],
+        "outcome": {"iteration": iteration, "reward": [chunk.coded("reward", _jsons)],
                     "expression": expression, "sound": expression,
-                    "satisfied_need": [coded(chunk.trial("satisfied_need"), _jsons, lambda code: study.needs[code])],
-                    "predicted_need": [coded(chunk.trial("predicted_need"),
+                    "satisfied_need": [chunk.coded("satisfied_need", _jsons, lambda code: study.needs[code])],
+                    "predicted_need": [chunk.coded("predicted_need",
                                              _jsons, lambda code: study.needs[code] if code >= 0 else None)],
-                    "mar": [coded(chunk.trial("mar"), _jsons)]},
+                    "mar": [chunk.coded("mar", _jsons)]},
     }
 
 
@@ -352,8 +416,7 @@ def _data(shape: _EventShape, kind: str, values: Mapping[str, Sequence[Part]]) -
 
 
 def _event_line(chunk: _Chunk, session_of_row: np.ndarray, seq: Part, kind: str, data: list[Part]) -> list[Part]:
-    sessions = _jsons([session for session, _ in chunk.pseudonyms])
-    participants = _jsons([participant for _, participant in chunk.pseudonyms])
+    sessions, participants = chunk.pseudonyms(_jsons)
     fields: dict[str, Sequence[Part]] = {
         "study": [_json(chunk.batch.study.slug)], "session": [Coded(session_of_row, sessions)],
         "participant": [Coded(session_of_row, participants)], "seq": [seq], "type": [_json(kind)],
