@@ -42,6 +42,8 @@ OLD_ENTRY = "import sys; from babblelab.cli import main; sys.exit(main())"
 DEFAULT_BASELINE = "0a6ec7d"
 TARGET_RATIO = 2.0
 TARGET_RATE = 1_000_000
+# timing.py gives this process one BLAS thread; the command runs with the threads a user's has.
+THREAD_LIMITS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def command(prefix: list[str], sessions: int, env: dict | None = None, out: str | None = None) -> dict:
@@ -51,7 +53,8 @@ def command(prefix: list[str], sessions: int, env: dict | None = None, out: str 
         argv += ["--out", out]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     started = time.perf_counter()
-    printed = subprocess.run(argv, check=True, capture_output=True, text=True, env={**os.environ, **(env or {})}).stdout
+    as_a_user = {name: value for name, value in os.environ.items() if name not in THREAD_LIMITS}
+    printed = subprocess.run(argv, check=True, capture_output=True, text=True, env={**as_a_user, **(env or {})}).stdout
     wall = time.perf_counter() - started
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     summary = json.loads(printed)

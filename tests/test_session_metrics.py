@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from babblelab import kernels
 from babblelab.caregivers import load_caregiver
 from babblelab.session import metrics
 from babblelab.simulate.batch import run_batch
@@ -47,10 +48,15 @@ def test_vectorised_metrics_equal_summarize_on_random_batches(window, criterion)
     assert 0 < vectorised["converged"].sum() < len(lengths)  # both converged and censored sessions compared
 
 
-@pytest.mark.parametrize("end", [{}, {"rule": "max_iterations", "max_iterations": 7, "min_iterations": 1}])
-def test_batch_metrics_equal_each_session_summary(end):
+@pytest.mark.parametrize("end", [{}, {"rule": "max_iterations", "max_iterations": 7, "min_iterations": 1},
+                                 {"window": 3, "criterion": 0.6}])
+@pytest.mark.parametrize("compiled", [False, True])
+def test_batch_metrics_equal_each_session_summary(end, compiled):
+    """The batch's metrics take the MAR the engine recorded (NumPy or compiled rules), the
+    reference works it out again from the rewards."""
     study = default_study().with_overrides(end=end) if end else default_study()
-    batch = run_batch(study, "nondot", load_caregiver("atp"), 11, np.arange(300))
+    with kernels.using(compiled):
+        batch = run_batch(study, "nondot", load_caregiver("atp"), 11, np.arange(300))
     trials = batch.trials
     _assert_equal_to_summarize(batch.metrics, trials["reward"], trials["word"], study.end.window, study.end.criterion)
     assert not batch.metrics["converged"].all()  # the comparison covered censored sessions

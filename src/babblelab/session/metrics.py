@@ -127,9 +127,11 @@ def summarize(rewards: ArrayLike, words: ArrayLike, window: int = 5, criterion: 
     )
 
 
-def session_metrics(rewards: ArrayLike, paid_off: ArrayLike, window: int = 5, criterion: float = 0.9) -> dict[str, np.ndarray]:
+def session_metrics(rewards: ArrayLike, paid_off: ArrayLike, window: int = 5, criterion: float = 0.9,
+                    mar: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Every session's outcomes at once: the columns of ``rewards`` (T, S) are sessions, ±1
-    while a session runs and 0 after it ended; ``paid_off`` (T, S) is ``word_paid_off``.
+    while a session runs and 0 after it ended; ``paid_off`` (T, S) is ``word_paid_off``;
+    ``mar`` is ``mar_matrix(rewards, window)`` (only where a session runs) when the caller has it.
 
     The same definitions as ``summarize`` (tested equal), as arrays over sessions:
     ``iterations``, ``mean_reward``, ``terminal_accuracy``, ``human_accuracy`` (NaN when no word had
@@ -144,7 +146,7 @@ def session_metrics(rewards: ArrayLike, paid_off: ArrayLike, window: int = 5, cr
     rewarded = rewards > 0
     last = running & (t >= iterations - window)
     known = running & np.asarray(paid_off, dtype=bool)
-    mar = mar_matrix(rewards, window)
+    mar = mar_matrix(rewards, window) if mar is None else mar
     reached = (mar >= criterion) & running & (t >= window - 1)
     converged = reached.any(axis=0)
     first = np.argmax(reached, axis=0) + 1.0

@@ -63,7 +63,9 @@ class BatchResult:
     def metrics(self) -> dict[str, np.ndarray]:
         """Every session's outcomes (``session.metrics.session_metrics``), computed once."""
         end = self.study.end
-        return session_metrics(self.trials["reward"], self.trials["word_paid_off"], end.window, end.criterion)
+        # The engine's MAR is the same division of the same whole numbers as mar_matrix's.
+        return session_metrics(self.trials["reward"], self.trials["word_paid_off"], end.window, end.criterion,
+                               self.trials["mar"])
 
     @cached_property
     def config_fingerprint(self) -> str:
