@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from babblelab import kernels
 from babblelab.session import events as ev
 from babblelab.session.engine import END_REASONS, Robot
 from babblelab.session.events import Event
@@ -125,18 +126,38 @@ def _empty_trials(steps: int, n: int, with_views: bool) -> dict:
 
 
 def _record(trials, levels, motivation, t, rows, prompt, objects, p_object, reaction, seeds):
-    # While every session runs, whole rows are written: much cheaper than a scatter.
-    where = slice(None) if len(rows) == trials["reward"].shape[1] else rows
+    write = _writer(len(rows), trials["reward"].shape[1])
     for name in ("iteration", "need", "ticks", "word", "p_word", "word_known"):
-        trials[name][t, where] = getattr(prompt, name)
-    trials["object"][t, where] = objects
-    trials["p_object"][t, where] = p_object
+        write(trials[name], t, rows, getattr(prompt, name))
+    write(trials["object"], t, rows, objects)
+    write(trials["p_object"], t, rows, p_object)
     for name in ("reward", "expression", "satisfied_need", "predicted_need", "mar", "end_reason"):
-        trials[name][t, where] = getattr(reaction, name)
+        write(trials[name], t, rows, getattr(reaction, name))
     if seeds is not None:
-        trials["view_seed"][t, where] = seeds
-    levels[t, where] = prompt.levels
-    motivation[t, where] = prompt.motivation
+        write(trials["view_seed"], t, rows, seeds)
+    write(levels, t, rows, prompt.levels)
+    write(motivation, t, rows, prompt.motivation)
+
+
+def _writer(rows: int, sessions: int):
+    """How ``table[t, rows] = values`` is done: whole rows while every session runs (a plain
+    copy), compiled loops once some have ended, else NumPy's scatter."""
+    if rows == sessions:
+        return _write_every_row
+    if kernels.on(rows):
+        from babblelab.simulate.kernels import write_column, write_rows
+
+        column, rows_of_needs = write_column.compiled(), write_rows.compiled()  # 16 calls a trial: skip the wrapper
+        return lambda table, t, at, values: (rows_of_needs if table.ndim == 3 else column)(table, t, at, values)
+    return _scatter
+
+
+def _write_every_row(table, t, rows, values):
+    table[t] = values
+
+
+def _scatter(table, t, rows, values):
+    table[t, rows] = values
 
 
 def _views(robot: Robot, rows, iteration, objects):
