@@ -143,3 +143,16 @@ def test_summary_seconds_are_all_the_work_and_engine_seconds_the_batches_alone()
     earlier = summary(run, started=time.perf_counter() - 5.0)  # a caller's own start counts too
     assert earlier["seconds"] >= 5.0
     assert earlier["iterations_per_second"] == pytest.approx(result["iterations"] / earlier["seconds"], rel=0.01)
+
+
+def test_a_batch_without_need_levels_records_the_same_trials():
+    """`simulate` without --out keeps no need levels: the trials are the same bytes, only the event log is lost."""
+    study = default_study()
+    full = run_batch(study, "dot", load_caregiver("atp"), 5, np.arange(1200))
+    lean = run_batch(study, "dot", load_caregiver("atp"), 5, np.arange(1200), record_levels=False)
+    assert full.trials.keys() == lean.trials.keys()
+    for name in full.trials:
+        assert full.trials[name].tobytes() == lean.trials[name].tobytes(), name
+    assert lean.levels is None and lean.motivation is None and full.levels is not None
+    with pytest.raises(ValueError, match="record_levels=False"):
+        lean.events(0)

@@ -168,7 +168,7 @@ def run(args) -> int:
     try:
         result = simulate(study, caregiver, conditions, args.sessions, args.seed, args.perception,
                           parse_params(args.caregiver_param), progress=update, workers=workers,
-                          dask_address=args.dask, population=population)
+                          dask_address=args.dask, population=population, record_levels=bool(args.out))
     finally:
         close()
     with stage("summarising", not args.no_progress):

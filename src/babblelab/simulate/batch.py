@@ -88,7 +88,8 @@ class BatchResult:
         n = self.iterations[i]
         # Session i's trials, indexed by trial: the event builders read row t of each field.
         trials = SimpleNamespace(**{k: v[:n, i].tolist() for k, v in self.trials.items()})
-        assert self.levels is not None and self.motivation is not None, "events need the recorded levels"
+        if self.levels is None or self.motivation is None:
+            raise ValueError("this batch was run with record_levels=False: its event log cannot be rebuilt")
         trials.levels, trials.motivation = self.levels[:n, i], self.motivation[:n, i]
         for t in range(n):
             log += [ev.need_expressed(study, trials, t), ev.babbled(robot_vocabulary, trials, t),
@@ -135,8 +136,9 @@ def _record(trials, levels, motivation, t, rows, prompt, objects, p_object, reac
         write(trials[name], t, rows, getattr(reaction, name))
     if seeds is not None:
         write(trials["view_seed"], t, rows, seeds)
-    write(levels, t, rows, prompt.levels)
-    write(motivation, t, rows, prompt.motivation)
+    if levels is not None:
+        write(levels, t, rows, prompt.levels)
+        write(motivation, t, rows, prompt.motivation)
 
 
 def _writer(rows: int, sessions: int):
@@ -171,21 +173,23 @@ def _views(robot: Robot, rows, iteration, objects):
 
 
 def run_batch(study: Study, condition: str, caregiver, seed: int, session_ids, perception: str | None = None,
-              on_step=None) -> BatchResult:
-    """Run every session of ``session_ids`` to its end rule; ``on_step(done_sessions)`` reports progress."""
+              on_step=None, record_levels: bool = True) -> BatchResult:
+    """Run every session of ``session_ids`` to its end rule; ``on_step(done_sessions)`` reports progress.
+    ``record_levels=False`` keeps no need levels and motivation (only the event log needs them)."""
     robot = Robot(study, condition, seed, session_ids, perception)
     caregiver.reset(study, seed, robot.sessions, robot.vocabulary)
-    return run_trials(robot, caregiver, on_step)
+    return run_trials(robot, caregiver, on_step, record_levels)
 
 
-def run_trials(robot: Robot, caregiver, on_step=None) -> BatchResult:
+def run_trials(robot: Robot, caregiver, on_step=None, record_levels: bool = True) -> BatchResult:
     """The trials of ``robot``'s sessions with ``caregiver`` (both ready: a new batch, or a
     programme's next session of the same participants) until every session ends."""
     study, seed = robot.study, robot.seed
     n, steps, needs = len(robot.sessions), study.end.max_iterations, len(study.needs)
     trials = _empty_trials(steps, n, robot.perceiver.needs_views)
-    # Read only for trials that happened (t < iterations), so they need no fill.
-    levels, motivation = np.empty((steps, n, needs)), np.empty((steps, n, needs))
+    # Read only for trials that happened (t < iterations), so they need no fill. Two floats per
+    # need and trial are most of a batch's memory: without them a big run faults in half the pages.
+    levels, motivation = (np.empty((steps, n, needs)), np.empty((steps, n, needs))) if record_levels else (None, None)
     active = np.arange(n)
     for t in range(steps):
         if not len(active):

@@ -83,6 +83,7 @@ class SimulationSpec:
     seed: int
     perception: str
     population: Population | None = None
+    record_levels: bool = True  # the need levels and motivation of every trial (for the event log)
 
 
 @dataclass(frozen=True)
@@ -132,19 +133,19 @@ def simulate_chunk(spec: SimulationSpec, chunk: SessionChunk):
         use_one_opencv_thread()
     caregiver = load_caregiver(spec.caregiver, spec.caregiver_params, spec.population)
     return run_batch(spec.study, chunk.condition, caregiver, spec.seed, np.arange(chunk.first, chunk.stop),
-                     spec.perception)
+                     spec.perception, record_levels=spec.record_levels)
 
 
 def simulate(study: Study, caregiver: str, conditions: list[str], sessions: int, seed: int,
              perception: str | None = None, caregiver_params: dict | None = None, progress=None,
-             workers: int = 1, dask_address=None, population=None) -> SimulationRun:
+             workers: int = 1, dask_address=None, population=None, record_levels: bool = True) -> SimulationRun:
     """Run ``sessions`` sessions per condition on ``workers`` local processes or a Dask cluster;
     ``progress(sessions_done)`` is called as each chunk finishes. The result is the same wherever it ran."""
     if sessions < 1:
         raise UserError("--sessions must be at least 1")
     load_caregiver(caregiver, caregiver_params, population)  # fail fast on a bad name or plugin, before any worker starts
     run = SimulationRun(study, caregiver, seed, perception or study.perception.kind, population=population)
-    spec = SimulationSpec(study, caregiver, caregiver_params, seed, run.perception, population)
+    spec = SimulationSpec(study, caregiver, caregiver_params, seed, run.perception, population, record_levels)
     run.started = started = time.perf_counter()
     finished: dict[str, list[BatchResult]] = {name: [] for name in conditions}
     with Workers(workers, dask_address, WORKER_PRELOAD) as pool:
