@@ -155,3 +155,12 @@ def test_cells_are_quoted_as_the_csv_writer_quotes_them():
     assert ",".join(export.csv_fields(cells)) + "\r\n" == buffer.getvalue()
     assert export.csv_fields(["a", "b"]) == ["a", "b"]
     assert export.csv_fields([""]) == [""] and export.csv_field(",") == '","'
+
+
+def test_a_failed_write_is_raised_where_the_export_is_written(tmp_path):
+    """The files are written in a thread of their own; its failure (a full disk, a closed file)
+    reaches the writer's caller instead of vanishing with the thread."""
+    closed = (tmp_path / "closed.txt").open("w")
+    closed.close()
+    with pytest.raises(ValueError, match="closed file"), array_export._WritingBehind() as behind:
+        behind.write([(closed, "text")])

@@ -19,12 +19,15 @@ without the recorded need levels, an event key or a table column this writer has
 from __future__ import annotations
 
 import json
+import queue
+import threading
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from itertools import chain
 from json.encoder import encode_basestring_ascii  # what json.dumps encodes text with (ensure_ascii)
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
@@ -91,12 +94,17 @@ def _present(keys: np.ndarray, span: int) -> tuple[np.ndarray, np.ndarray]:
 
 def rendered(parts: Sequence[Part], rows: int) -> str:
     """The text of ``rows`` rows, each the concatenation of its pieces of ``parts``."""
-    return "".join(rendered_rows(parts, rows))
+    # One join of every piece: joining each row first would copy the whole text twice.
+    return "".join(chain.from_iterable(zip(*_columns(parts, rows))))
 
 
 def rendered_rows(parts: Sequence[Part], rows: int) -> list[str]:
-    columns = [np.array(slot.texts, dtype=object)[slot.codes].tolist() for slot in _slots(parts, rows)]
+    columns = _columns(parts, rows)
     return columns[0] if len(columns) == 1 else list(map("".join, zip(*columns)))
+
+
+def _columns(parts: Sequence[Part], rows: int) -> list[list[str]]:
+    return [np.array(slot.texts, dtype=object)[slot.codes].tolist() for slot in _slots(parts, rows)]
 
 
 @dataclass
@@ -113,6 +121,8 @@ class _Run:
         if part.codes is self.pieces[-1][1].codes:  # the same rows' texts: no new tuples
             self.pieces.append((before, part))
             return True
+        if max(self.tuples, len(part.texts)) > most:  # each text occurs in some row: no fewer tuples
+            return False
         width = len(part.texts)
         keys = self.codes.astype(np.int64) * width + part.codes
         span = self.tuples * width
@@ -398,8 +408,10 @@ class _EventShape:
         log = batch.events(0)
         types = [event.type for event in log]
         trials = int(batch.iterations[0])
-        if types[: 1 + len(TRIAL_EVENTS) * trials] != ["session_started", *TRIAL_EVENTS * trials]:
-            raise NotCovered(f"a session's log is not session_started, then {', '.join(TRIAL_EVENTS)} per trial")
+        ended = ["session_ended"] if batch.trials["end_reason"][trials - 1, 0] else []
+        if types != ["session_started", *TRIAL_EVENTS * trials, *ended]:
+            raise NotCovered(f"a session's log is not session_started, {', '.join(TRIAL_EVENTS)} per trial, "
+                             "then session_ended if it ended")
         keys = {event.type: list(event.data) for event in reversed(log)}
         keys.setdefault("session_ended", list(ev.session_ended(1, 1)))
         return cls(keys, log[0].data)
@@ -522,12 +534,11 @@ def _write_arrays(out: Path, run: SimulationRun, shapes: dict[int, _EventShape],
               for kind, columns in export.TABLE_COLUMNS.items()}
     counts = dict.fromkeys(tables, 0) | {"events": 0}
     try:
-        with export.open_events(folder) as events:
+        with export.open_events(folder) as events, _WritingBehind() as behind:
             for chunk in _chunks(run):
                 written = _chunk_text(chunk, run.caregiver, shapes[id(chunk.batch)])
-                tables["trials"].file.write(written.trials)
-                tables["sessions"].file.write(written.sessions)
-                events.write(written.events)
+                behind.write([(tables["trials"].file, written.trials), (tables["sessions"].file, written.sessions),
+                              (events, written.events)])
                 counts["trials"] += chunk.rows
                 counts["sessions"] += chunk.sessions
                 counts["events"] += written.event_count
@@ -539,6 +550,45 @@ def _write_arrays(out: Path, run: SimulationRun, shapes: dict[int, _EventShape],
     export.write_dataset_files(out, slug, export.TABLE_COLUMNS, counts, True, name=name, study=study,
                                materials=materials)
     return counts
+
+
+class _WritingBehind:
+    """The files' writes in a thread of their own: the next chunk is formatted while the system
+    copies the last one to the file (a write lets go of the interpreter's lock while it waits).
+    At most ``depth`` chunks wait, so memory stays bounded."""
+
+    def __init__(self, depth: int = 2):
+        self._waiting: queue.Queue[list[tuple[TextIO, str]] | None] = queue.Queue(maxsize=depth)
+        self._failure: Exception | None = None
+        self._thread = threading.Thread(target=self._drain, name="export writer", daemon=True)
+
+    def __enter__(self) -> _WritingBehind:
+        self._thread.start()
+        return self
+
+    def write(self, texts: list[tuple[TextIO, str]]) -> None:
+        self._raise_failure()
+        self._waiting.put(texts)
+
+    def __exit__(self, *exception) -> None:
+        self._waiting.put(None)
+        self._thread.join()
+        if exception[0] is None:
+            self._raise_failure()
+
+    def _drain(self) -> None:
+        while (texts := self._waiting.get()) is not None:
+            if self._failure is not None:
+                continue  # keep taking chunks so the formatter is never left waiting
+            try:
+                for file, text in texts:
+                    file.write(text)
+            except Exception as failure:  # a full disk, say: raised in the formatting thread
+                self._failure = failure
+
+    def _raise_failure(self) -> None:
+        if self._failure is not None:
+            raise self._failure
 
 
 def _counted(items: Iterable, progress: Callable[[int], Any] | None):
