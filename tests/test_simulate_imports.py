@@ -7,7 +7,7 @@ import json
 import subprocess
 import sys
 
-NOT_NEEDED = ("scipy.stats", "scipy.stats._stats_py", "pandas", "matplotlib", "statsmodels", "sqlalchemy",
+NOT_NEEDED = ("scipy.stats", "scipy.stats._stats_py", "scipy.optimize", "pandas", "matplotlib", "statsmodels", "sqlalchemy",
               "babblelab.server.reminders", "babblelab.analysis")
 
 # The whole command in a fresh interpreter (a test process has imported everything already);
@@ -30,7 +30,7 @@ def printed_by(program: str) -> str:
     return finished.stdout
 
 
-def test_simulate_runs_its_summary_without_importing_scipy_stats_or_the_server():
+def test_simulate_runs_its_summary_without_importing_scipy_stats_optimize_or_the_server():
     printed = json.loads(printed_by(PROGRAM).splitlines()[-1])
     assert printed["code"] == 0
     effect = printed["summary"]["effect"]
@@ -49,3 +49,31 @@ def test_the_engine_and_the_live_session_import_no_scipy():
     program = ("import sys; import babblelab.simulate.batch, babblelab.session, babblelab.mind.words; "
                "print(sorted(name for name in sys.modules if name.startswith('scipy')))")
     assert printed_by(program).strip() == "[]"
+
+
+def brentq_bound(t_obs: float, df: float, target: float) -> float:
+    """The noncentrality bound as scipy.optimize.brentq finds it from the same bracket."""
+    from scipy import optimize
+
+    from babblelab.stats import scalar
+
+    low, high = scalar.noncentrality_bracket(t_obs, df, target)
+    return optimize.brentq(lambda ncp: scalar._noncentral_cdf(t_obs, df, ncp) - target, low, high,
+                           xtol=scalar.NCP_XTOL, rtol=scalar.NCP_RTOL, maxiter=scalar.NCP_MAXITER)
+
+
+def test_hedges_interval_without_scipy_optimize_has_brentqs_roots():
+    """In a process without scipy.optimize, the interval's roots are found by brentq's own compiled
+    routine loaded alone: the same numbers as scipy.optimize.brentq gives in this process."""
+    cases = [(4.466880158173244, 58, 0.975), (4.466880158173244, 58, 0.025), (31.6, 99_998, 0.025),
+             (-7.5, 120, 0.975), (12.0, 8, 0.025), (0.0, 2, 0.975)]
+    program = ("import json, sys; from babblelab.stats import scalar; "
+               f"roots = [scalar._noncentrality_bound(*case) for case in {cases!r}]; "
+               "loaded = ['scipy.optimize' in sys.modules, 'scipy.optimize._zeros' in sys.modules]; "
+               "alone = sys.modules['scipy.optimize._zeros']; "
+               "from scipy import optimize; from scipy.optimize import _zeros; "  # the package imported afterwards
+               "shared = _zeros is alone and abs(optimize.brentq(lambda x: x - 0.5, 0, 1) - 0.5) < 1e-12; "
+               "print(json.dumps([roots, loaded, shared]))")
+    roots, loaded, shared = json.loads(printed_by(program))
+    assert loaded == [False, True] and shared
+    assert roots == [brentq_bound(*case) for case in cases]  # the same numbers, not close ones

@@ -37,11 +37,10 @@ import numpy as np
 
 # scipy.stats and scipy.optimize are imported by the functions that use them: importing them costs
 # every process about half a second, and `babblelab simulate`, which needs only Hedges' g (its
-# noncentral t comes from scipy.special), never touches scipy.stats.
+# noncentral t comes from scipy.special, the root of it from babblelab.stats.roots), touches neither.
 from scipy import special
 
-from babblelab.stats.optimise import bfgs as bfgs_rank_two
-from babblelab.stats.optimise import summed_gradient_glm
+from babblelab.stats.roots import brent_root
 
 SMALL_GROUP = 10
 """Groups smaller than this get a warning: tests and intervals are unreliable with so few values."""
@@ -121,18 +120,27 @@ def _noncentrality_bound(t_obs: float, df: float, target: float) -> float:
 
     The search starts from the normal approximation's spread, so the solver stays away from the
     far tails where the noncentral t is hard to evaluate."""
-    from scipy import optimize
+    low, high = noncentrality_bracket(t_obs, df, target)
+    return brent_root(_cdf_excess(t_obs, df, target), low, high, NCP_XTOL, NCP_RTOL, NCP_MAXITER)
 
-    def excess(ncp: float) -> float:
-        return _noncentral_cdf(t_obs, df, ncp) - target
 
+NCP_XTOL, NCP_RTOL, NCP_MAXITER = 1e-13, 4 * float(np.finfo(float).eps), 500  # the root finder's tolerances
+
+
+def _cdf_excess(t_obs: float, df: float, target: float) -> Callable[[float], float]:
+    return lambda ncp: _noncentral_cdf(t_obs, df, ncp) - target
+
+
+def noncentrality_bracket(t_obs: float, df: float, target: float) -> tuple[float, float]:
+    """Two noncentralities either side of the one ``_noncentrality_bound`` finds."""
+    excess = _cdf_excess(t_obs, df, target)
     spread = 4 * math.sqrt(1 + t_obs**2 / (2 * df)) + 1
     low, high = t_obs - spread, t_obs + spread
     while excess(low) < 0:
         low -= spread
     while excess(high) > 0:
         high += spread
-    return float(optimize.brentq(excess, low, high, xtol=1e-13, rtol=4 * np.finfo(float).eps, maxiter=500))
+    return low, high
 
 
 HEDGES_CI_METHOD = "noncentral t inversion of the pooled t, scaled by the exact Hedges J"
@@ -748,6 +756,8 @@ def mixed_logit(trials, factors: Sequence[str], seed: int = 0, bfgs_limit: int =
         warnings.append(f"only {participants} participants: the random effects and intervals are unreliable")
     method = _variational_optimiser(participants, dense_bfgs_limit, bfgs_limit)
     # Small studies keep statsmodels' own gradient, so their fit is exactly what it always was.
+    from babblelab.stats.optimise import summed_gradient_glm
+
     model_class = BinomialBayesMixedGLM if method == "BFGS" else summed_gradient_glm()
     model = model_class(*_fixed_design(fixed, table), _participant_design(table), np.repeat([0, 1], participants),
                         vcp_p=1, fe_p=2, vcp_names=list(random))
@@ -783,6 +793,8 @@ def _variational_optimiser(participants: int, dense_bfgs_limit: int, bfgs_limit:
     if participants <= dense_bfgs_limit:
         return "BFGS"
     if participants <= bfgs_limit:
+        from babblelab.stats.optimise import bfgs as bfgs_rank_two
+
         return bfgs_rank_two
     return "L-BFGS-B"
 
