@@ -58,10 +58,9 @@ def learn(retrospective, expectancy, mediation, identity_sum, expecting, scale_r
     # Scratch rows, allocated once per call (an allocation per row would cost more than the rule).
     outcomes = mediation.shape[0]
     c, error, before, after = np.empty(outcomes), np.empty(mediation.shape[1]), np.empty(outcomes), np.empty(outcomes)
+    _forget(retrospective, expectancy, mediation, scale_r, scale_p, forgetting, prospective_forgetting, rows)
     for i in range(len(rows)):
         row = rows[i]
-        _forget(retrospective, expectancy, mediation, scale_r, scale_p, forgetting[row], prospective_forgetting[row],
-                row)
         _learn_retrospective(retrospective, scale_r[row], pairs[i], objects[i], reward[i], alpha[row])
         won = alpha[row] if reward[i] > 0 else 0.0
         # A zero step adds only zeros, which leave every trace as it is (none is ever -0.0).
@@ -72,24 +71,27 @@ def learn(retrospective, expectancy, mediation, identity_sum, expecting, scale_r
 
 
 @step
-def _forget(retrospective, expectancy, mediation, scale_r, scale_p, forgetting, prospective_forgetting, row):
-    """Decay through the stored scales; a scale near underflow is folded back into its traces."""
-    scale_r[row] *= 1.0 - forgetting
-    scale_p[row] *= 1.0 - prospective_forgetting
-    if scale_r[row] < 1e-100:
-        words = retrospective.shape[0] // len(scale_r)  # here, not per row: an integer division is slow
-        for pair in range(row * words, (row + 1) * words):
-            for o in range(retrospective.shape[1]):
-                retrospective[pair, o] *= scale_r[row]
-        scale_r[row] = 1.0
-    if scale_p[row] < 1e-100:
-        words = retrospective.shape[0] // len(scale_r)
-        for e in range(expectancy.shape[0]):
+def _forget(retrospective, expectancy, mediation, scale_r, scale_p, forgetting, prospective_forgetting, rows):
+    """Every row's decay through the stored scales, before any learning as in the NumPy rule; a
+    scale near underflow is folded back into its traces. All rows in one loop: a step called
+    row by row with arrays and branches made numba count references (atomically) every row."""
+    words = retrospective.shape[0] // len(scale_r)
+    for i in range(len(rows)):
+        row = rows[i]
+        scale_r[row] *= 1.0 - forgetting[row]
+        scale_p[row] *= 1.0 - prospective_forgetting[row]
+        if scale_r[row] < 1e-100:
             for pair in range(row * words, (row + 1) * words):
-                expectancy[e, pair] *= scale_p[row]
-            for o in range(mediation.shape[1]):
-                mediation[e, o, row] *= scale_p[row]
-        scale_p[row] = 1.0
+                for o in range(retrospective.shape[1]):
+                    retrospective[pair, o] *= scale_r[row]
+            scale_r[row] = 1.0
+        if scale_p[row] < 1e-100:
+            for e in range(expectancy.shape[0]):
+                for pair in range(row * words, (row + 1) * words):
+                    expectancy[e, pair] *= scale_p[row]
+                for o in range(mediation.shape[1]):
+                    mediation[e, o, row] *= scale_p[row]
+            scale_p[row] = 1.0
 
 
 @step

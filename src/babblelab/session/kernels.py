@@ -15,7 +15,7 @@ from babblelab.kernels import kernel, step
 from babblelab.mind.kernels import (
     consume_row,
     epsilon_greedy_row,
-    expression_row,
+    expressions,
     strongest_row,
     tie_pick,
     uniform_at,
@@ -69,22 +69,24 @@ def receive(rows, objects, affordance, perceived, from_perception, levels, satia
     Returns (iteration, reward, expression, satisfied need, predicted need, MAR, end reason) per row."""
     count = len(rows)
     satisfied, predicted = np.empty(count, np.int64), np.empty(count, np.int64)
-    reward, expression = np.empty(count, np.int64), np.empty(count, np.int64)
+    reward, expression, need = np.empty(count, np.int64), np.empty(count, np.int64), np.empty(count, np.int64)
     n_out, mar, reason = np.empty(count, np.int64), np.empty(count), np.empty(count, np.int64)
+    # Pass by pass over the rows (each row is its own session, so the order across rows is free):
+    # a step called row by row with arrays and branches made numba count references every row.
     for i in range(count):
         row = rows[i]
-        need, word = pending_need[row], pending_word[row]
+        need[i], word = pending_need[row], pending_word[row]
         satisfied[i] = affordance[objects[i]]
         consume_row(levels, row, satisfied[i], satiation)
         predicted[i] = perceived[objects[i]]
-        success = (predicted[i] if from_perception else satisfied[i]) == need
+        success = (predicted[i] if from_perception else satisfied[i]) == need[i]
         reward[i] = 1 if success else -1
-        update_row(q, pulls, wins, row, need, word, success, alpha, success_reward, failure_reward)
-        n, mar_n, reason_n = settle_row(row, need, reward[i], iteration, fulfilled, reward_sums, pending_need,
-                                        pending_word, end_rule)
-        n_out[i], mar[i], reason[i] = n, mar_n, reason_n
-        expression[i] = expression_row(reward[i], need, positive_table, feedback_keys, row, n_out[i], positives)
-        end_reason[row] = reason[i]
+        update_row(q, pulls, wins, row, need[i], word, success, alpha, success_reward, failure_reward)
+    settle_rows(rows, need, reward, iteration, fulfilled, reward_sums, pending_need, pending_word, end_rule, n_out, mar,
+                reason)
+    expressions(reward, need, positive_table, feedback_keys, rows, n_out, positives, expression)
+    for i in range(count):
+        end_reason[rows[i]] = reason[i]
     return n_out, reward, expression, satisfied, predicted, mar, reason
 
 
@@ -95,40 +97,38 @@ def settle(rows, need, reward, iteration, fulfilled, reward_sums, pending_need, 
     fulfilled_times, max_iterations) as floats."""
     count = len(rows)
     n_out, mar, reason = np.empty(count, dtype=np.int64), np.empty(count), np.zeros(count, dtype=np.int64)
-    for i in range(count):
-        n, mar_n, reason_n = settle_row(rows[i], need[i], reward[i], iteration, fulfilled, reward_sums,
-                                        pending_need, pending_word, end_rule)
-        n_out[i], mar[i], reason[i] = n, mar_n, reason_n
+    settle_rows(rows, need, reward, iteration, fulfilled, reward_sums, pending_need, pending_word, end_rule, n_out, mar,
+                reason)
     return n_out, mar, reason
 
 
 @step
-def settle_row(row, need, reward, iteration, fulfilled, reward_sums, pending_need, pending_word, end_rule):
+def settle_rows(rows, need, reward, iteration, fulfilled, reward_sums, pending_need, pending_word, end_rule, n_out, mar,
+                reason):
+    """``settle`` into ``n_out``, ``mar`` and ``reason``."""
     rule, window, criterion = np.int64(end_rule[0]), np.int64(end_rule[1]), end_rule[2]
     shortest = max(np.int64(end_rule[3]), 1)
     fulfilled_times, max_iterations = np.int64(end_rule[4]), np.int64(end_rule[5])
-    n = iteration[row] + 1
-    if reward > 0:
-        fulfilled[row, need] += 1
-    reward_sums[row, n] = reward_sums[row, n - 1] + reward
-    iteration[row] = n
-    pending_need[row] = -1
-    pending_word[row] = -1
-    start = max(n - window, 0)
-    mar = (reward_sums[row, n] - reward_sums[row, start]) / (n - start)
-    reason = 0
-    if rule == CONVERGED and n >= shortest and n >= window and mar >= criterion:
-        reason = CONVERGED
-    elif rule == NEEDS_FULFILLED and n >= shortest and _least(fulfilled, row) >= fulfilled_times:
-        reason = NEEDS_FULFILLED
-    if reason == 0 and n >= max_iterations:
-        reason = MAX_ITERATIONS
-    return n, mar, reason
-
-
-@step
-def _least(table, row):
-    least = table[row, 0]
-    for j in range(1, table.shape[1]):
-        least = min(least, table[row, j])
-    return least
+    for i in range(len(rows)):
+        row = rows[i]
+        n = iteration[row] + 1
+        if reward[i] > 0:
+            fulfilled[row, need[i]] += 1
+        reward_sums[row, n] = reward_sums[row, n - 1] + reward[i]
+        iteration[row] = n
+        pending_need[row] = -1
+        pending_word[row] = -1
+        start = max(n - window, 0)
+        mar[i] = (reward_sums[row, n] - reward_sums[row, start]) / (n - start)
+        n_out[i] = n
+        reason[i] = 0
+        if rule == CONVERGED and n >= shortest and n >= window and mar[i] >= criterion:
+            reason[i] = CONVERGED
+        elif rule == NEEDS_FULFILLED and n >= shortest:
+            least = fulfilled[row, 0]
+            for j in range(1, fulfilled.shape[1]):
+                least = min(least, fulfilled[row, j])
+            if least >= fulfilled_times:
+                reason[i] = NEEDS_FULFILLED
+        if reason[i] == 0 and n >= max_iterations:
+            reason[i] = MAX_ITERATIONS
