@@ -26,6 +26,7 @@ import subprocess
 import sys
 import tarfile
 import tempfile
+from contextlib import nullcontext
 from io import BytesIO
 from pathlib import Path
 
@@ -53,6 +54,27 @@ def batched(study, sessions: int, repeats: int) -> dict:
             best = {"sessions": sessions, "iterations": run.iterations, "wall_seconds": wall, "cpu_seconds": cpu}
     best["iterations_per_second"] = best["iterations"] / best["cpu_seconds"]
     return best
+
+
+def as_the_command_runs(sessions: int, repeats: int) -> dict:
+    """The engine as ``simulate --sessions N --json`` runs it: the default study (sessions end when
+    they converge, so the batches shrink), both conditions, no need levels kept; best CPU of
+    ``repeats``, compiled and with the NumPy rules. Loading the compiled rules is in ``compile``."""
+    study, figures = default_study(), {}
+    for name, compiled in (("compiled_rules", True), ("numpy_rules", False)):
+        best = None
+        for _ in range(repeats):
+            # Compiled: the switch as a command has it (from kernels.MIN_ROWS rows on).
+            with nullcontext() if compiled else kernels.using(False):
+                run, wall, cpu = _timed(lambda: simulate(study, "atp", ["dot", "nondot"], sessions, seed=0, workers=1,
+                                                         record_levels=False))
+            if best is None or cpu < best["cpu_seconds"]:
+                best = {"iterations": run.iterations, "wall_seconds": wall, "cpu_seconds": cpu}
+        best["iterations_per_second"] = best["iterations"] / best["cpu_seconds"]
+        figures[name] = best
+    return {"sessions_per_condition": sessions, "end_rule": "converged (the default study)", **figures,
+            "speedup_of_compiled": figures["compiled_rules"]["iterations_per_second"]
+            / figures["numpy_rules"]["iterations_per_second"]}
 
 
 def numpy_rules(study, sessions: int, repeats: int) -> dict:
@@ -181,6 +203,8 @@ def main() -> None:
     parser.add_argument("--sessions", type=int, default=10_000, help="sessions in the batch")
     parser.add_argument("--iterations", type=int, default=40, help="fixed iterations per session")
     parser.add_argument("--stepwise-sessions", type=int, default=100)
+    parser.add_argument("--command-sessions", type=int, default=20_000,
+                        help="sessions per condition of the default-study run (as_the_command_runs)")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--parallel-sessions", type=int, default=40_000, help="sessions of the 1 vs all workers run")
     parser.add_argument("--workers", type=int, default=default_workers(), help="all workers (default: every core)")
@@ -192,6 +216,7 @@ def main() -> None:
                                                 "min_iterations": 1})
     run_batch(study, "dot", load_caregiver("atp"), 1, np.arange(2000))  # warm imports, caches, compiled rules
     fast = batched(study, args.sessions, args.repeats)
+    command = as_the_command_runs(args.command_sessions, args.repeats)
     reference = numpy_rules(study, args.sessions, args.repeats)
     slow = stepwise(study, args.stepwise_sessions)
     side_by_side = parallel(study, args.parallel_sessions, args.workers, args.repeats)
@@ -205,6 +230,7 @@ def main() -> None:
         "baseline": {"name": "step-by-step Session.give path", **slow},
         "speedup_vs_baseline": fast["iterations_per_second"] / slow["iterations_per_second"],
         "compiled_rules": kernels.on(args.sessions),
+        "as_the_command_runs": command,
         "numpy_rules": {"name": "the same batches with BABBLELAB_KERNELS=numpy (the reference rules)", **reference,
                         "speedup_of_compiled": fast["iterations_per_second"] / reference["iterations_per_second"]},
         "compile": compile_cost(),
