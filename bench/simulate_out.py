@@ -14,6 +14,7 @@ Prints one JSON object with, for each ``--sessions`` size (sessions per conditio
 - ``command``: ``babblelab simulate --sessions N --json --no-progress --workers 1`` as a user runs
   it, with and without ``--out``, timed from outside (interpreter start-up and imports included).
 - ``bytes``: the size of every file written.
+One warm-up run comes first, untimed, so no timed run compiles the batch engine's rules.
 On a shared machine the load average says how many cores were really free: compare CPU times.
 Not a test: run it with ``nice -n 10 .venv/bin/python bench/simulate_out.py``.
 """
@@ -185,6 +186,7 @@ def main() -> None:
         print(json.dumps(child(writer, int(sessions), Path(folder))))
         return
     root = Path(args.root)
+    _child_run("array_writer", 300, root)  # a warm-up: the compiled rules' cache filled before any run is timed
     results = [size(sessions, args.repeats, root) for sessions in args.sessions]
     print(json.dumps({"bench": "simulate_out", "baseline": "event_writer", "machine": machine(),
                       "root": str(root), "repeats": args.repeats, "sizes": results,

@@ -156,3 +156,19 @@ def test_a_batch_without_need_levels_records_the_same_trials():
     assert lean.levels is None and lean.motivation is None and full.levels is not None
     with pytest.raises(ValueError, match="record_levels=False"):
         lean.events(0)
+
+
+def test_the_mar_figures_band_is_the_t_interval_of_the_mean():
+    """The simulator's MAR curves carry SD and n; the figure's band is mean ± t(0.975, n − 1)·SD/√n,
+    bit for bit what scipy.stats gives (the figure computes it without importing scipy.stats)."""
+    from scipy import stats
+
+    from babblelab.figures import _band
+
+    n = np.array([1.0, 2.0, 30.0, 5000.0])
+    sd = np.array([np.nan, 0.5, 0.3, 0.1])
+    mean = np.array([0.1, 0.2, 0.3, 0.4])
+    low, high = _band({"n_running": n.tolist(), "sd": [None, *sd[1:].tolist()]}, mean)
+    half = stats.t.ppf(0.975, np.maximum(n - 1, 1)) * sd / np.sqrt(n)
+    assert np.array_equal(low, mean - half, equal_nan=True) and np.array_equal(high, mean + half, equal_nan=True)
+    assert np.isnan(low[0]) and np.isfinite(high[1:]).all()

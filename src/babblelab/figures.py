@@ -52,11 +52,13 @@ def _band(curve: dict, mean: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The 95 % interval of the mean: stored limits, else t interval from SD and n (simulator curves)."""
     if "ci95_low" in curve:
         return _values(curve["ci95_low"]), _values(curve["ci95_high"])
-    from scipy import stats
+    # Student's t quantile straight from scipy.special (what scipy.stats.t.ppf computes, to the
+    # bit): importing scipy.stats would take most of a simulation's plotting time.
+    from scipy.special import stdtrit
 
     n, sd = np.asarray(curve["n_running"], float), _values(curve["sd"])
     with np.errstate(invalid="ignore", divide="ignore"):
-        half = stats.t.ppf(0.975, np.maximum(n - 1, 1)) * sd / np.sqrt(n)
+        half = stdtrit(np.maximum(n - 1, 1), 0.975) * sd / np.sqrt(n)
     return mean - half, mean + half
 
 
