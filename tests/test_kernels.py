@@ -244,3 +244,12 @@ def test_loading_the_compiled_rules_leaves_scipy_linalg_importable():
     """numba's BLAS probe is kept from importing scipy.linalg (a fifth of a second), and only while it runs."""
     out = subprocess.run([sys.executable, "-c", _LOAD_A_KERNEL], check=True, capture_output=True, text=True).stdout
     assert out.split("\n")[:2] == ["True False", "[1.0, 1.0]"]
+
+
+def test_the_syllable_steps_draw_what_the_lookup_table_draws():
+    """The compiled vocabularies count a syllable's steps instead of reading the 4 MB table: the same for every uniform."""
+    from babblelab.mind import phonology
+
+    table, starts = phonology._syllable_of_bits(), phonology._syllable_starts()
+    assert np.all(np.diff(starts) >= 0) and len(starts) == len(phonology.syllable_table()[0]) - 1
+    assert np.array_equal(np.searchsorted(starts, np.arange(len(table)), side="right"), table)

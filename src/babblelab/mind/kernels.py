@@ -240,18 +240,19 @@ def expressions(reward, need, table, keys, rows, iteration, positives, out):
 
 
 @kernel
-def first_distinct_words(keys, size, syllable_of_bits, syllables, reduplicated_below):
+def first_distinct_words(keys, size, syllable_starts, syllables, reduplicated_below):
     """``phonology.vocabularies``: each session's first ``size`` distinct candidate words in lane
     order, as syllable-pair codes. ``keys`` are the sessions' "vocabulary" keys; candidate k
-    is hash (key, k), cut into three 21-bit uniforms (first syllable, reduplicate or not, second)."""
+    is hash (key, k), cut into three 21-bit uniforms (first syllable, reduplicate or not, second).
+    ``syllable_starts`` are the first uniforms of syllables 1, 2, …: the lookup table's steps."""
     codes = np.empty((len(keys), size), dtype=np.int64)
     mask = np.uint64((1 << 21) - 1)
     for s in range(len(keys)):
         found, lane = 0, 0
         while found < size:
             bits = mix(mix(keys[s] + np.uint64(lane) * _GOLDEN))
-            first = np.int64(syllable_of_bits[np.int64(bits & mask)])
-            second = np.int64(syllable_of_bits[np.int64((bits >> np.uint64(42)) & mask)])
+            first = _syllable_at(syllable_starts, np.int64(bits & mask))
+            second = _syllable_at(syllable_starts, np.int64((bits >> np.uint64(42)) & mask))
             if np.int64((bits >> np.uint64(21)) & mask) < reduplicated_below:
                 second = first
             code = first * syllables + second
@@ -264,3 +265,13 @@ def first_distinct_words(keys, size, syllable_of_bits, syllables, reduplicated_b
                 found += 1
             lane += 1
     return codes
+
+
+@step
+def _syllable_at(starts, uniform):
+    """The syllable a 21-bit uniform draws: how many syllables after the first start at or below
+    it (the same as the 4 MB table, which a random lookup reads from beyond the cache)."""
+    syllable = 0
+    for k in range(len(starts)):
+        syllable += 1 if starts[k] <= uniform else 0
+    return syllable

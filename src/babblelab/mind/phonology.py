@@ -72,6 +72,12 @@ def _syllable_of_bits() -> np.ndarray:
     return np.minimum(index, len(syllables) - 1).astype(np.int16)
 
 
+@lru_cache(maxsize=1)
+def _syllable_starts() -> np.ndarray:
+    """The first 21-bit uniform that draws each syllable but the first (the table is a staircase)."""
+    return np.searchsorted(_syllable_of_bits(), np.arange(1, len(syllable_table()[0])), side="left").astype(np.int64)
+
+
 def _first_distinct(codes: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
     """The first ``size`` distinct codes of each row in lane order, and which rows have enough."""
     # A stable sort puts equal codes next to each other in lane order, so a code is a repeat
@@ -152,7 +158,7 @@ def vocabularies(size: int, seed: int, sessions: ArrayLike) -> Vocabularies:
         from babblelab.mind.kernels import first_distinct_words
 
         keys = rng.session_keys(seed, sessions, "vocabulary")
-        return Vocabularies(first_distinct_words(keys, size, _syllable_of_bits(), len(syllables),
+        return Vocabularies(first_distinct_words(keys, size, _syllable_starts(), len(syllables),
                                                  REDUPLICATED_SHARE * (1 << 21)))
     codes = np.zeros((len(sessions), size), dtype=np.int64)
     pending, lanes = np.arange(len(sessions)), 3 * size
