@@ -4,6 +4,7 @@ modules it never uses (scipy.stats, the server and its database) must stay out o
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -18,24 +19,30 @@ from babblelab.cli import main
 summary = io.StringIO()
 with contextlib.redirect_stdout(summary):
     code = main(["simulate", "--sessions", "10", "--max-iterations", "40", "--json", "--no-progress"])
+from threadpoolctl import threadpool_info
 print(json.dumps({{"code": code, "summary": json.loads(summary.getvalue()),
-                  "loaded": [name for name in {NOT_NEEDED!r} if name in sys.modules]}}))
+                  "loaded": [name for name in {NOT_NEEDED!r} if name in sys.modules],
+                  "blas_threads": [pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"]}}))
 """
+# The command's own environment: no thread limit a test runner may have set.
+COMMAND_ENV = {name: value for name, value in os.environ.items() if name not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
 
 
-def printed_by(program: str) -> str:
+def printed_by(program: str, env: dict | None = None) -> str:
     """What ``program`` prints in a fresh interpreter."""
-    finished = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True, timeout=300)
+    finished = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True, timeout=300, env=env)
     assert finished.returncode == 0, finished.stderr[-2000:]
     return finished.stdout
 
 
 def test_simulate_runs_its_summary_without_importing_scipy_stats_optimize_or_the_server():
-    printed = json.loads(printed_by(PROGRAM).splitlines()[-1])
+    printed = json.loads(printed_by(PROGRAM, COMMAND_ENV).splitlines()[-1])
     assert printed["code"] == 0
     effect = printed["summary"]["effect"]
     assert effect["outcome"] == "mean_reward" and len(effect["ci95"]) == 2  # Hedges' g and its interval ran
     assert printed["loaded"] == []
+    # NumPy's and SciPy's OpenBLAS: the command set their threads before either started them
+    assert printed["blas_threads"] and set(printed["blas_threads"]) == {1}
 
 
 def test_importing_the_simulator_and_its_summary_statistics_leaves_scipy_stats_out():

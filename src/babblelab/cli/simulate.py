@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from contextlib import contextmanager
@@ -141,6 +142,9 @@ def stage(what: str, enabled: bool):
 
 
 def run(args) -> int:
+    # Set before NumPy loads: the simulator has no matrix products big enough to share out, so
+    # more OpenBLAS threads only cost start-up (about 0.06 s of a run) and crowd a worker per core.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     from babblelab.simulate.parallel import workers_option
     from babblelab.simulate.run import (
         plot_mar,
