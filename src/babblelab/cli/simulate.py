@@ -142,9 +142,11 @@ def stage(what: str, enabled: bool):
 
 
 def run(args) -> int:
-    # Set before NumPy loads: the simulator has no matrix products big enough to share out, so
-    # more OpenBLAS threads only cost start-up (about 0.06 s of a run) and crowd a worker per core.
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    # The simulator has no matrix products big enough to share out, so more OpenBLAS threads only
+    # cost start-up (about 0.06 s of a run) and crowd a worker per core. It matters only before
+    # NumPy loads; a process that has NumPy already (a caller's, a test's) keeps its environment.
+    if "numpy" not in sys.modules:
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     from babblelab.simulate.parallel import workers_option
     from babblelab.simulate.run import (
         plot_mar,
