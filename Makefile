@@ -22,8 +22,9 @@ $(STAMP): requirements.lock pyproject.toml
 	$(BIN)/pip install --quiet --disable-pip-version-check -r requirements.lock
 	$(BIN)/pip install --quiet --disable-pip-version-check --no-deps -e .
 	@# The batch engine's compiled rules build on first use (about 5 s of CPU) and are cached in
-	@# the venv: build them here, so the first simulation or demo is not the one that waits.
-	$(BIN)/babblelab simulate --sessions 1000 --no-progress > /dev/null
+	@# the venv: build them here, so the first simulation or demo is not the one that waits
+	@# (2,000 sessions a condition, so batches still run compiled after sessions end).
+	$(BIN)/babblelab simulate --sessions 2000 --no-progress > /dev/null
 	touch $@
 
 $(WEB_STAMP): web/package.json web/package-lock.json
