@@ -61,6 +61,9 @@ def command(prefix: list[str], sessions: int, env: dict | None = None, out: str 
     return {"iterations": summary["iterations"], "wall_seconds": wall,
             "cpu_seconds": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
             "summary_seconds": summary["seconds"], "engine_seconds": summary["engine_seconds"],
+            # what the summary's seconds cannot see: interpreter start-up, imports before main(), shutdown
+            "outside_main_seconds": wall - summary["seconds"],
+            "outside_the_simulation_seconds": wall - summary["engine_seconds"],
             "whole_over_engine": wall / summary["engine_seconds"],
             "iterations_per_wall_second": summary["iterations"] / wall}
 
