@@ -186,7 +186,7 @@ def main() -> None:
         print(json.dumps(child(writer, int(sessions), Path(folder))))
         return
     root = Path(args.root)
-    _child_run("array_writer", 300, root)  # a warm-up: the compiled rules' cache filled before any run is timed
+    _child_run("array_writer", 1_000, root)  # a warm-up: 1,000 sessions or more run the compiled rules, now cached
     results = [size(sessions, args.repeats, root) for sessions in args.sessions]
     print(json.dumps({"bench": "simulate_out", "baseline": "event_writer", "machine": machine(),
                       "root": str(root), "repeats": args.repeats, "sizes": results,

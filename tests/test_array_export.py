@@ -74,13 +74,16 @@ def test_both_writers_write_the_same_bytes(setup, tmp_path, monkeypatch):
 
 
 def test_censored_sessions_a_common_condition_and_several_batches(tmp_path):
-    """Censored and converged sessions side by side, a feedback kind the study lacks, and a
-    condition whose sessions came in two batches (as the chunks of a large run do)."""
+    """Censored and converged sessions side by side, a feedback kind the study lacks, a condition
+    whose sessions came in two batches (as the chunks of a large run do), and vocabularies held as
+    tuples of words rather than codes."""
     study = with_feedback_condition(default_study(), "common")
     caregiver = load_caregiver("atp")
     batches = {"dot": [run_batch(study, "dot", caregiver, 3, np.arange(0, 9)),
                        run_batch(study, "dot", caregiver, 3, np.arange(9, 30))],
                "common": [run_batch(study, "common", caregiver, 3, np.arange(30, 50))]}
+    common = batches["common"][0]
+    common.vocabulary = [common.vocabulary[i] for i in range(len(common.sessions))]  # words as tuples, not codes
     run = SimulationRun(study, "atp", 3, "symbolic", batches=batches)
     events, arrays = _both_writers(run, tmp_path)
     _assert_same_files(events, arrays)

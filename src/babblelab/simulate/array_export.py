@@ -10,7 +10,8 @@ the arrays the batches already hold:
   values), and each row picks its text by index;
 - the tables' columns are export's own lists; each event's keys, in order, are read from one
   session's log as the batch's event builders write it;
-- sessions go out in chunks of ``WRITE_CHUNK``, so memory stays bounded however many there are.
+- sessions go out in chunks of ``WRITE_CHUNK``, so memory stays bounded however many there are,
+  and a thread of its own writes each chunk to the files while the next one is formatted.
 
 Set-ups it does not cover are written by the event-based writer instead (``write_run``): a batch
 without the recorded need levels, an event key or a table column this writer has no array for.
