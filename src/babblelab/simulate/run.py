@@ -19,7 +19,10 @@ if TYPE_CHECKING:
     from babblelab.simulate.batch import BatchResult
     from babblelab.study.config import Study
 
-CHUNK = 5_000  # sessions per batch at most: long enough arrays, small enough to stay in cache (bench/simulate.py)
+# Sessions per batch at most. Measured on the default study (2 x 50,000 sessions, one core): 5,000
+# ran at 3.4 M iterations/s, 10,000 and 20,000 at 3.7 M (fewer steps pay Python's cost per call),
+# 50,000 at 2.3 M (the batch's tables no longer fit the caches).
+CHUNK = 10_000
 # Local workers import these once, before their first chunk.
 WORKER_PRELOAD = ("babblelab.simulate.run", "babblelab.simulate.batch", "babblelab.caregivers")
 
