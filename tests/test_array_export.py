@@ -167,3 +167,14 @@ def test_a_failed_write_is_raised_where_the_export_is_written(tmp_path):
     closed.close()
     with pytest.raises(ValueError, match="closed file"), array_export._WritingBehind() as behind:
         behind.write([(closed, "text")])
+
+
+def test_an_out_folder_that_cannot_be_written_is_a_clear_error(tmp_path, capsys):
+    from babblelab.cli import main
+
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    assert main(["simulate", "--sessions", "3", "--max-iterations", "4", "--out", str(blocker / "out"),
+                 "--no-progress"]) == 2
+    error = capsys.readouterr().err
+    assert error.startswith(f"babblelab: error: cannot write {blocker / 'out'}: ") and "Traceback" not in error

@@ -149,12 +149,10 @@ def run(args) -> int:
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     from babblelab.simulate.parallel import workers_option
     from babblelab.simulate.run import (
-        plot_mar,
         resolve_conditions,
         simulate,
         summary,
         with_feedback_condition,
-        with_seconds,
         workers_worth_starting,
     )
 
@@ -180,25 +178,35 @@ def run(args) -> int:
     with stage("summarising", not args.no_progress):
         report = summary(result, started)
     if args.out:
-        from babblelab.simulate.array_export import write_run
-
-        out = Path(args.out)
-        update, close = progress_bar(result.sessions, not args.no_progress, desc="writing")
         try:
-            # The config is part of the data: analyze reads the MAR window and criterion from it.
-            write_run(out, result, name=f"{study.title} (simulated)", study=study,
-                      materials={"study.json": study.model_dump(mode="json")}, progress=update)
-        finally:
-            close()
-        with stage("plotting", not args.no_progress):
-            plot_mar(result, out / "mar")
-        report = with_seconds(report, started)  # the written data is part of the command's work
-        (out / "summary.json").write_text(json.dumps(report, indent=2) + "\n")
+            report = _write_out(Path(args.out), study, result, report, started, not args.no_progress)
+        except OSError as error:  # a folder that cannot be made or written, a full disk
+            raise UserError(f"cannot write {args.out}: {error}") from None
     if args.json:
         print(json.dumps(report))
     else:
         _print_summary(report, args.out)
     return 0
+
+
+def _write_out(out: Path, study, result, report: dict, started: float, progress: bool) -> dict:
+    """The dataset, mar.png/svg and summary.json of ``result`` in ``out``; the report with the
+    writing counted in its seconds."""
+    from babblelab.simulate.array_export import write_run
+    from babblelab.simulate.run import plot_mar, with_seconds
+
+    update, close = progress_bar(result.sessions, progress, desc="writing")
+    try:
+        # The config is part of the data: analyze reads the MAR window and criterion from it.
+        write_run(out, result, name=f"{study.title} (simulated)", study=study,
+                  materials={"study.json": study.model_dump(mode="json")}, progress=update)
+    finally:
+        close()
+    with stage("plotting", progress):
+        plot_mar(result, out / "mar")
+    report = with_seconds(report, started)  # the written data is part of the command's work
+    (out / "summary.json").write_text(json.dumps(report, indent=2) + "\n")
+    return report
 
 
 def _run_programme(args, study, conditions: list[str]) -> int:
