@@ -104,7 +104,7 @@ def test_settling_an_outcome(random, rule):
     study = default_study().with_overrides(end={"rule": rule, "max_iterations": 12, "fulfilled_times": 1})
     robot = Robot(study, "dot", 4, np.arange(300))
     robot.iteration[:] = random.integers(0, 11, 300)
-    robot.reward_sums[:] = np.cumsum(random.choice([-1.0, 1.0], robot.reward_sums.shape), axis=1)
+    robot.reward_sums[:] = np.cumsum(random.choice([-1.0, 1.0], robot.reward_sums.shape), axis=0)
     robot.fulfilled[:] = random.integers(0, 3, robot.fulfilled.shape)
     rows = random.permutation(300)[:200]
     need, reward = random.integers(0, 3, 200), random.choice([-1, 1], 200)

@@ -115,7 +115,9 @@ class Robot:
         self.clock = np.zeros(n, dtype=np.int64)
         self.values = words.WordValues.zeros(n, needs, len(self.vocabulary[0]), self.policy.initial_q)
         self.iteration = np.zeros(n, dtype=np.int64)
-        self.reward_sums = np.zeros((n, study.end.max_iterations + 1))
+        # Trial by trial, then session: a batch's sessions are all at the same trial, so one step
+        # reads and writes one stretch of memory rather than a cache line per session.
+        self.reward_sums = np.zeros((study.end.max_iterations + 1, n))
         self.fulfilled = np.zeros((n, needs), dtype=np.int64)
         self.end_reason = np.zeros(n, dtype=np.int64)
         self.pending_need = np.full(n, -1, dtype=np.int64)
@@ -260,7 +262,7 @@ class Robot:
         # Flat indices into the 2-D tables: cheaper than paired fancy indexing.
         self.fulfilled.reshape(-1)[rows * self.fulfilled.shape[1] + need] += reward > 0
         sums, width = self.reward_sums.reshape(-1), self.reward_sums.shape[1]
-        sums[rows * width + n] = sums[rows * width + n - 1] + reward
+        sums[n * width + rows] = sums[(n - 1) * width + rows] + reward
         self.iteration[at] = n
         self.pending_need[at] = -1
         self.pending_word[at] = -1
@@ -305,7 +307,7 @@ class Robot:
         """Hash of the whole learning state, to show two robots are identical."""
         pick = slice(None) if row is None else slice(row, row + 1)
         parts = [self.levels[pick], self.clock[pick], self.values.q[pick], self.values.pulls[pick],
-                 self.values.wins[pick], self.iteration[pick], self.reward_sums[pick], self.fulfilled[pick],
+                 self.values.wins[pick], self.iteration[pick], self.reward_sums.T[pick], self.fulfilled[pick],
                  self.end_reason[pick]]
         digest = hashlib.sha256()
         for part in parts:

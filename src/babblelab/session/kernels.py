@@ -114,12 +114,12 @@ def settle_rows(rows, need, reward, iteration, fulfilled, reward_sums, pending_n
         n = iteration[row] + 1
         if reward[i] > 0:
             fulfilled[row, need[i]] += 1
-        reward_sums[row, n] = reward_sums[row, n - 1] + reward[i]
+        reward_sums[n, row] = reward_sums[n - 1, row] + reward[i]
         iteration[row] = n
         pending_need[row] = -1
         pending_word[row] = -1
         start = max(n - window, 0)
-        mar[i] = (reward_sums[row, n] - reward_sums[row, start]) / (n - start)
+        mar[i] = (reward_sums[n, row] - reward_sums[start, row]) / (n - start)
         n_out[i] = n
         reason[i] = 0
         if rule == CONVERGED and n >= shortest and n >= window and mar[i] >= criterion:

@@ -26,10 +26,10 @@ def mar_series(rewards: ArrayLike, window: int = 5) -> np.ndarray:
 
 
 def mar_at(cumulative: np.ndarray, rows: np.ndarray, n: np.ndarray, window: int) -> np.ndarray:
-    """MAR_n per row from running sums ``cumulative`` (sessions, T + 1); ``n`` is 1-based."""
+    """MAR_n per row from running sums ``cumulative`` (T + 1, sessions); ``n`` is 1-based."""
     start = np.maximum(n - window, 0)
-    flat, base = cumulative.reshape(-1), rows * cumulative.shape[1]
-    return (flat[base + n] - flat[base + start]) / (n - start)
+    flat, width = cumulative.reshape(-1), cumulative.shape[1]
+    return (flat[n * width + rows] - flat[start * width + rows]) / (n - start)
 
 
 def convergence_time(mar: ArrayLike, window: int = 5, criterion: float = 0.9) -> int | None:
