@@ -125,7 +125,8 @@ class Kernel:
         return self._compiled
 
     def __call__(self, *args: Any) -> Any:
-        return self.compiled()(*args)
+        compiled = self._compiled if self._compiled is not None else self.compiled()  # one call less, every trial
+        return compiled(*args)
 
 
 def kernel(function: Callable[..., Any]) -> Kernel:

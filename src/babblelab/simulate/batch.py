@@ -127,7 +127,7 @@ def _empty_trials(steps: int, n: int, with_views: bool) -> dict:
 
 
 def _record(trials, levels, motivation, t, rows, prompt, objects, p_object, reaction, seeds):
-    write = _writer(len(rows), trials["reward"].shape[1])
+    write, write_by_need = _writers(len(rows), trials["reward"].shape[1])
     for name in ("iteration", "need", "ticks", "word", "p_word", "word_known"):
         write(trials[name], t, rows, getattr(prompt, name))
     write(trials["object"], t, rows, objects)
@@ -137,21 +137,21 @@ def _record(trials, levels, motivation, t, rows, prompt, objects, p_object, reac
     if seeds is not None:
         write(trials["view_seed"], t, rows, seeds)
     if levels is not None:
-        write(levels, t, rows, prompt.levels)
-        write(motivation, t, rows, prompt.motivation)
+        write_by_need(levels, t, rows, prompt.levels)
+        write_by_need(motivation, t, rows, prompt.motivation)
 
 
-def _writer(rows: int, sessions: int):
-    """How ``table[t, rows] = values`` is done: whole rows while every session runs (a plain
-    copy), compiled loops once some have ended, else NumPy's scatter."""
+def _writers(rows: int, sessions: int):
+    """How ``table[t, rows] = values`` is done, for the (trials, sessions) tables and for the
+    (trials, sessions, needs) ones: whole rows while every session runs (a plain copy), compiled
+    loops once some have ended, else NumPy's scatter."""
     if rows == sessions:
-        return _write_every_row
+        return _write_every_row, _write_every_row
     if kernels.on(rows):
         from babblelab.simulate.kernels import write_column, write_rows
 
-        column, rows_of_needs = write_column.compiled(), write_rows.compiled()  # 16 calls a trial: skip the wrapper
-        return lambda table, t, at, values: (rows_of_needs if table.ndim == 3 else column)(table, t, at, values)
-    return _scatter
+        return write_column.compiled(), write_rows.compiled()  # 16 calls a trial: without the wrapper's
+    return _scatter, _scatter
 
 
 def _write_every_row(table, t, rows, values):
