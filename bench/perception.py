@@ -1,19 +1,19 @@
 """Benchmark of the SIFT visual system; prints one JSON object (not a test).
 
 Two parameter sets are measured in the same run:
-  - ``baseline``: the earlier defaults (one global histogram per frame, visual development on
-    generic and rendered views only, 48 of them);
-  - ``current``: today's defaults (``PerceptionParams()``).
+  - ``baseline``: the earlier defaults, the whole frame given to SIFT as it is (``sift.fovea`` 0);
+  - ``current``: today's defaults (``PerceptionParams()``), whose SIFT sees the frame's contrast
+    fall off away from its centre.
 
 Latency, on one core, per 256×256 rendered image, timed interleaved image by image so a busy
 machine slows all of them alike:
   - sift_opencv_default: OpenCV SIFT alone with its default parameters on the full-size frame;
-  - sift_alone: SIFT alone with the perceiver's parameters (shrunk frame, keypoint cap), the
-    yardstick of the target "perception ≤ SIFT alone + 1 ms";
+  - sift_alone: SIFT alone with the perceiver's parameters (shrunk frame, keypoint cap) but
+    without the fovea, the yardstick of the target "perception ≤ SIFT alone + 1 ms";
   - pipeline_<set>: one full ``SiftPerceiver.observe`` (SIFT + best-matching units + VF +
     prediction + Widrow–Hoff + online SOM step) with that parameter set;
   - pipeline_<set>_beyond_sift: the same call with SIFT's results handed over, i.e. what the
-    pipeline adds to SIFT alone, timed directly.
+    pipeline adds to SIFT alone (the fovea included), timed directly.
 
 Accuracy: train on K views per object, test on the rest, for K in 1, 3, 5, 10, on every image
 set: the project's two generators (``rendered``, ``cluttered``: a fresh pool per seed) and the
@@ -27,6 +27,7 @@ Usage:  nice -n 10 .venv/bin/python bench/perception.py [--images 60] [--seeds 5
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import json
 import os
@@ -45,15 +46,22 @@ from babblelab.images.folder import load_folder
 from babblelab.images.render import GENERATORS, OBJECT_IDS, rendered_view
 from babblelab.mind.perception import sift as sift_module
 from babblelab.mind.perception.evaluate import evaluate, rendered_dataset
-from babblelab.mind.perception.features import sift_descriptors, to_gray
+from babblelab.mind.perception.features import foveated, sift_descriptors, to_gray
 from babblelab.mind.perception.sift import PerceptionParams, SiftPerceiver, derive_seed
 from babblelab.study.config import default_study
 
 TRAINING_SIZES = (1, 3, 5, 10)
 DATA = Path(__file__).resolve().parent.parent / "tests" / "data"
 FOLDERS = {"drawn": DATA / "photos", "shaded": DATA / "shaded"}
-BASELINE = {"som.layout": "global", "som.development": "rendered", "som.pretrain_views": 48}
+BASELINE = {"sift.fovea": 0.0}
 PARAMETER_SETS = {"baseline": PerceptionParams.from_mapping(BASELINE), "current": PerceptionParams()}
+# The yardstick: SIFT on the shrunk frame with the perceiver's settings, without the fovea (which
+# is the perceiver's own step and counted with what it adds).
+SIFT_ALONE = dataclasses.replace(PARAMETER_SETS["current"].sift, fovea=0.0)
+# Timed only: the most accurate setting on validation views of docs/perception.md (a 16×16 map
+# on the 75 strongest keypoints), to show what it would cost.
+TIMED_SETS = {**PARAMETER_SETS, "som16_75_keypoints": PerceptionParams.from_mapping(
+    {"som.rows": 16, "som.cols": 16, "sift.max_keypoints": 75})}
 
 
 def _stats(ms: list[float]) -> dict:
@@ -69,11 +77,11 @@ def latency(n_images: int, seed: int) -> dict:
     views = [rendered_view(OBJECT_IDS[k % 3], derive_seed(seed, 0xBE7C, k)) for k in range(n_images)]
     study = default_study()  # cookie→hunger, drink→thirst, teddy→curiosity: object k is need k
     robots = {name: SiftPerceiver(study, np.array([0]), seed, params)  # pre-training happens here, untimed
-              for name, params in PARAMETER_SETS.items()}
+              for name, params in TIMED_SETS.items()}
     opencv_default = cv2.SIFT_create()
     steps = {
         "sift_opencv_default": lambda k, view: opencv_default.detectAndCompute(to_gray(view, 256), None),
-        "sift_alone": lambda k, view: sift_descriptors(view, PARAMETER_SETS["current"].sift),
+        "sift_alone": lambda k, view: sift_descriptors(view, SIFT_ALONE),
     }
     for name, robot in robots.items():
         steps[f"pipeline_{name}"] = _observer(robot)
@@ -103,10 +111,17 @@ def beyond_sift(views: list[np.ndarray], study, seed: int) -> dict:
     results are computed first and handed over. On a loaded machine the difference of two
     medians above swings by a millisecond; this does not."""
     computed = sift_module.sift_features
-    known = {id(view): computed(view, PARAMETER_SETS["current"].sift) for view in views}
-    robots = {name: SiftPerceiver(study, np.array([1]), seed, params) for name, params in PARAMETER_SETS.items()}
+    known = {(id(view), params.sift): computed(view, params.sift) for view in views for params in TIMED_SETS.values()}
+    gray = {id(view): to_gray(view, SIFT_ALONE.work_size) for view in views}
+    robots = {name: SiftPerceiver(study, np.array([1]), seed, params) for name, params in TIMED_SETS.items()}
+
+    def after_sift(view, params):  # the fovea is the perceiver's step before SIFT: it is timed
+        if params.fovea:
+            foveated(gray[id(view)], params.fovea)
+        return known[(id(view), params)]
+
     # Looked up by identity: hashing the pixels, as _RememberedFeatures does, would be timed too.
-    sift_module.sift_features = lambda view, params: known[id(view)]
+    sift_module.sift_features = after_sift
     cpu: dict[str, list[float]] = {name: [] for name in robots}
     try:
         for k, view in enumerate(views):

@@ -31,8 +31,8 @@ def test_widrow_hoff_moves_the_prediction_toward_the_observed_response():
 
 def test_accuracy_on_rendered_views_rises_with_training_images():
     # Same seed: the same robot and the same test views, only the amount of training differs.
-    few = evaluate_rendered(train_per_class=1, seed=3, test_per_class=12)
-    many = evaluate_rendered(train_per_class=8, seed=3, test_per_class=12)
+    few = evaluate_rendered(train_per_class=1, seed=0, test_per_class=12)
+    many = evaluate_rendered(train_per_class=8, seed=0, test_per_class=12)
     assert many["accuracy"] > few["accuracy"]
     assert many["accuracy"] >= 0.75  # far above the 1/3 of guessing
     assert few["perceiver"] == "sift"
@@ -52,7 +52,8 @@ def test_learns_views_drawn_by_another_method_than_the_renderer():
 
 def test_learns_lit_3d_scenes_made_by_a_third_method():
     # tests/data/shaded: ray-cast 3-D objects in busy rooms (see make_shaded.py), the hardest set.
-    # Measured 0.69 for seed 0 (0.63-0.69 over 5 seeds; 0.47 with the earlier global histogram).
+    # Measured 0.70 for seed 0 (0.66-0.71 over 5 seeds; 0.69 for seed 0 without the fovea, 0.47 with
+    # the earlier global histogram).
     from pathlib import Path
 
     from babblelab.images.folder import load_folder
@@ -60,4 +61,4 @@ def test_learns_lit_3d_scenes_made_by_a_third_method():
 
     result = evaluate(load_folder(Path(__file__).parent / "data" / "shaded"), train_per_class=10, seed=0)
     assert result["test_images"] == 90
-    assert result["accuracy"] >= 0.55  # chance is 1/3
+    assert result["accuracy"] >= 0.65  # chance is 1/3

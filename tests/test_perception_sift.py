@@ -172,3 +172,40 @@ def test_the_colour_option_is_off_by_default_and_lengthens_vf():
     assert params.feature_count == PerceptionParams().feature_count + 9
     predicted = hand_over(robot, [0, 0], [0, 1], seed_base=700)
     assert predicted.shape == (2,) and robot.stimulus().shape == (1, len(NEEDS))
+
+
+def test_the_fovea_fades_contrast_away_from_the_centre_and_keeps_the_mean():
+    from babblelab.mind.perception.features import foveated
+
+    checks = ((np.indices((96, 96)).sum(axis=0) // 8) % 2 * 200 + 20).astype(np.uint8)  # mean grey 120
+    seen = foveated(checks, 0.3)
+    contrast = np.abs(seen.astype(float) - 120)
+    assert contrast[44:52, 44:52].min() >= 95  # the middle keeps nearly all of its ±100
+    assert contrast[:4, :4].max() <= 60  # a corner, 0.7 frame-widths out: exp(-0.49 / 0.18) ≈ 0.07 of it
+    assert abs(seen.mean() - checks.mean()) < 1.0
+
+
+def test_with_the_fovea_more_of_the_kept_keypoints_lie_near_the_centre():
+    from babblelab.mind.perception.features import SiftParams, sift_features
+
+    # The same busy checks over the whole frame: only the fovea can favour the middle.
+    rng = np.random.default_rng(4)
+    tiles = rng.integers(30, 226, (32, 32)).repeat(8, axis=0).repeat(8, axis=1).astype(np.uint8)
+    frame = np.repeat(tiles[..., None], 3, axis=2)
+
+    def share_near_centre(fovea: float) -> float:
+        _, positions = sift_features(frame, SiftParams(fovea=fovea))
+        assert len(positions) == 150  # the cap is reached either way: which ones are kept is what changes
+        return float((((positions - 0.5) ** 2).sum(axis=1) < 0.3**2).mean())
+
+    assert share_near_centre(0.3) > share_near_centre(0.0) + 0.2
+
+
+def test_the_fovea_is_a_checked_parameter():
+    import pytest
+
+    from babblelab.mind.perception.sift import ParameterError, PerceptionParams
+
+    assert PerceptionParams.from_mapping({"sift.fovea": 0}).sift.fovea == 0.0  # off: the frame as it is
+    with pytest.raises(ParameterError, match=r"sift\.fovea must be between 0 \(off\) and 10"):
+        PerceptionParams.from_mapping({"sift.fovea": -0.1})

@@ -6,6 +6,7 @@ simply not informed by that view.
 
 from __future__ import annotations
 
+import functools
 import threading
 from dataclasses import dataclass
 
@@ -28,6 +29,14 @@ class SiftParams:
     octave_layers: int = 3
     root_sift: bool = True
     """Hellinger ("RootSIFT") descriptors: Euclidean distance then compares histograms fairly."""
+    fovea: float = 0.3
+    """Contrast falls off as a Gaussian of this standard deviation (a fraction of the frame)
+    from the frame's centre before SIFT: the room around a handed object yields weaker
+    keypoints, so fewer of the strongest 150 are the room's. 0: the whole frame as it is."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.fovea <= 10.0:
+            raise ValueError(f"sift.fovea must be between 0 (off) and 10, got {self.fovea!r}")
 
 
 _per_thread = threading.local()
@@ -87,6 +96,8 @@ def sift_features(image: np.ndarray, params: SiftParams = SiftParams()) -> tuple
     and height, so a spatial layout of the features does not depend on the frame's size.
     """
     gray = to_gray(image, params.work_size)
+    if params.fovea:
+        gray = foveated(gray, params.fovea)
     keypoints, descriptors = _detector(params).detectAndCompute(gray, None)
     if descriptors is None or len(keypoints) == 0:
         return np.zeros((0, DESCRIPTOR_SIZE), np.float32), np.zeros((0, 2))
@@ -95,6 +106,25 @@ def sift_features(image: np.ndarray, params: SiftParams = SiftParams()) -> tuple
     points = np.array([keypoints[i].pt for i in strongest], dtype=np.float64).reshape(-1, 2)
     positions = points / np.array([gray.shape[1], gray.shape[0]], dtype=np.float64)
     return normalise_descriptors(descriptors[strongest], params.root_sift), positions
+
+
+def foveated(gray: np.ndarray, sigma: float) -> np.ndarray:
+    """The frame with its contrast around its mean grey scaled by exp(−r² / 2σ²), r the distance
+    from the centre as a fraction of the frame: sharp in the middle, faint at the edges."""
+    weight = _fovea_weight(gray.shape, sigma)
+    pixels = gray.astype(np.float32)
+    mean = np.float32(pixels.mean())
+    return np.clip((pixels - mean) * weight + (mean + np.float32(0.5)), 0, 255).astype(np.uint8)
+
+
+@functools.lru_cache(maxsize=8)
+def _fovea_weight(shape: tuple[int, ...], sigma: float) -> np.ndarray:
+    rows, cols = shape[:2]
+    y, x = np.ogrid[0:rows, 0:cols]
+    squared = ((x + 0.5) / cols - 0.5) ** 2 + ((y + 0.5) / rows - 0.5) ** 2
+    weight = np.exp(squared / (-2.0 * sigma * sigma)).astype(np.float32)
+    weight.setflags(write=False)
+    return weight
 
 
 def normalise_descriptors(descriptors: np.ndarray, root_sift: bool) -> np.ndarray:
