@@ -119,5 +119,7 @@ def test_by_default_only_a_long_run_starts_workers():
 
     study = default_study()
     assert workers_worth_starting(study, ["dot", "nondot"], 100, "symbolic") == 1
+    # Sending a symbolic batch's trials back costs about what simulating them does.
+    assert workers_worth_starting(study, ["dot", "nondot"], 400_000, "symbolic") == 1
     assert workers_worth_starting(study, ["dot", "nondot"], 100, "sift") == default_workers()
     assert workers_worth_starting(study, ["dot", "nondot"], 1_000_000, "symbolic") == default_workers()

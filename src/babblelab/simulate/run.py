@@ -108,13 +108,15 @@ def plan_chunks(conditions: list[str], sessions: int, capacity: int = 1, chunk: 
             for k, name in enumerate(conditions) for low, high in pairwise(bounds)]
 
 
-# Worker processes take about half a second to start and to send their results back. Measured
-# on 2 cores (bench/simulate.py and `simulate --workers 1|2`): 2 workers broke even at 40,000
-# sessions per condition (about 1.7 s on one core), ran 1.25x faster at 200,000 and 1.8x for
-# SIFT. So a run that one core finishes in about two seconds stays in this process.
-# Rough costs per simulated iteration on one core: symbolic 0.5 µs, SIFT about 10 ms.
-SECONDS_PER_ITERATION = {"symbolic": 0.5e-6, "sift": 10e-3}
-WORTH_STARTING_WORKERS_S = 2.0
+# A worker process takes about a second to start and to load the compiled rules, and every
+# batch's trial arrays are pickled back to this process, which for symbolic perception costs
+# about as much as simulating them. Measured on 2 cores at load 2.5 with the compiled rules
+# (`simulate --sessions 400000 --workers 1|2`, 19.7 M iterations): one worker 10.5 s wall, two
+# 15.3 s; 40,000 sessions in all took 0.64 s against 3.18 s. So a symbolic run stays in this process
+# unless one core would take many seconds; SIFT, at about 10 ms an iteration, starts workers.
+# Rough costs per simulated iteration on one core: symbolic 0.3 µs (compiled rules), SIFT 10 ms.
+SECONDS_PER_ITERATION = {"symbolic": 0.3e-6, "sift": 10e-3}
+WORTH_STARTING_WORKERS_S = 10.0
 
 
 def workers_worth_starting(study: Study, conditions: list[str], sessions: int, perception: str) -> int:
