@@ -58,10 +58,10 @@ PARAMETER_SETS = {"baseline": PerceptionParams.from_mapping(BASELINE), "current"
 # The yardstick: SIFT on the shrunk frame with the perceiver's settings, without the fovea (which
 # is the perceiver's own step and counted with what it adds).
 SIFT_ALONE = dataclasses.replace(PARAMETER_SETS["current"].sift, fovea=0.0)
-# Timed only: the most accurate setting on validation views of docs/perception.md (a 16×16 map
-# on the 75 strongest keypoints), to show what it would cost.
-TIMED_SETS = {**PARAMETER_SETS, "som16_75_keypoints": PerceptionParams.from_mapping(
-    {"som.rows": 16, "som.cols": 16, "sift.max_keypoints": 75})}
+# Timed only: two of the most accurate settings on validation views of docs/perception.md (a
+# 12×12 or 16×16 map on the 75 strongest keypoints), to show what they would cost.
+TIMED_SETS = {**PARAMETER_SETS, **{f"som{side}_75_keypoints": PerceptionParams.from_mapping(
+    {"som.rows": side, "som.cols": side, "sift.max_keypoints": 75}) for side in (12, 16)}}
 
 
 def _stats(ms: list[float]) -> dict:

@@ -125,6 +125,7 @@ IDEAS: dict[str, tuple[Idea, tuple[str, ...]]] = {
     "fovea 0.3 + SOM 12×12": (Idea(fovea=0.3, som_side=12), SETS),
     "fovea 0.3 + 100 keypoints + SOM 12×12": (Idea(fovea=0.3, detected=100, kept=100, som_side=12), SETS),
     "fovea 0.3 + 75 keypoints + SOM 16×16": (Idea(fovea=0.3, detected=75, kept=75, som_side=16), SETS),
+    "fovea 0.3 + 75 keypoints + SOM 12×12": (Idea(fovea=0.3, detected=75, kept=75, som_side=12), SETS),
     "fovea 0.3 + octave layers 5": (Idea(fovea=0.3, octave_layers=5), SETS[:3]),
     "fovea 0.3 + 3 Widrow–Hoff passes": (Idea(fovea=0.3, passes=3), SETS[:3]),
     "oracle: keypoints on the object only": (Idea(detected=0, oracle=True), ("shaded",)),
