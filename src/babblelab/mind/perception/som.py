@@ -95,10 +95,20 @@ def grid_distances(rows: int, cols: int) -> np.ndarray:
     return distances
 
 
+@functools.lru_cache(maxsize=256)
 def neighbourhood(rows: int, cols: int, sigma: float) -> np.ndarray:
     """Gaussian neighbourhood h[k, c] of unit k around best-matching unit c (float32, like the
-    descriptors: a float64 factor makes einsum cast every product, 8× slower)."""
-    return np.exp(-grid_distances(rows, cols) / (2.0 * sigma * sigma)).astype(np.float32)
+    descriptors: a float64 factor makes einsum cast every product, 8× slower).
+
+    Weights below float32's smallest normal number are set to 0: far units' weights are
+    otherwise subnormal, and every product with a subnormal takes the processor's slow path
+    (the online step of an 8×8 map took 0.3 ms instead of 0.2, of a 12×12 map 1.2 instead of
+    0.45). Adding them changed nothing anyway: they are far below a float32 step of the sums.
+    Cached because the online radius depends only on a session's count of views."""
+    weights = np.exp(-grid_distances(rows, cols) / (2.0 * sigma * sigma)).astype(np.float32)
+    weights[weights < np.finfo(np.float32).tiny] = 0.0
+    weights.setflags(write=False)
+    return weights
 
 
 def best_matching_units(codebook: np.ndarray, descriptors: np.ndarray) -> np.ndarray:
