@@ -114,48 +114,66 @@ _FIELD_TYPES = {"iteration": np.int32, "ticks": np.int32, "view_seed": np.int64,
                 "mar": np.float64}
 
 
+# What a field holds where no trial happened: NaN, 0 (reward, end reason) or -1.
+_FILLS = {name: np.nan if _FIELD_TYPES.get(name, np.int8) == np.float64 else 0 if name in ("reward", "end_reason") else -1
+          for name in _TRIAL_FIELDS}
+
+
 def _empty_trials(steps: int, n: int, with_views: bool) -> dict:
+    """The record, unfilled: each trial writes its whole row (values and fills, ``_record``),
+    so the memory is touched once, while the row is in the cache; ``_fill_the_rest`` fills the
+    trials after the last session ended."""
     trials = {}
     for name in _TRIAL_FIELDS:
         if name == "view_seed" and not with_views:
             trials[name] = np.full((steps, n), -1, dtype=np.int8)  # no views: every entry says "none"
             continue
-        dtype = _FIELD_TYPES.get(name, np.int8)
-        fill = np.nan if dtype == np.float64 else (0 if name in ("reward", "end_reason") else -1)
-        trials[name] = np.full((steps, n), fill, dtype=dtype)
+        trials[name] = np.empty((steps, n), dtype=_FIELD_TYPES.get(name, np.int8))
     return trials
+
+
+def _fill_the_rest(trials: dict, first: int, with_views: bool) -> None:
+    for name in _TRIAL_FIELDS:
+        if name != "view_seed" or with_views:
+            trials[name][first:] = _FILLS[name]
 
 
 def _record(trials, levels, motivation, t, rows, prompt, objects, p_object, reaction, seeds):
     write, write_by_need = _writers(len(rows), trials["reward"].shape[1])
     for name in ("iteration", "need", "ticks", "word", "p_word", "word_known"):
-        write(trials[name], t, rows, getattr(prompt, name))
-    write(trials["object"], t, rows, objects)
-    write(trials["p_object"], t, rows, p_object)
+        write(trials[name], t, rows, getattr(prompt, name), _FILLS[name])
+    write(trials["object"], t, rows, objects, _FILLS["object"])
+    write(trials["p_object"], t, rows, p_object, _FILLS["p_object"])
     for name in ("reward", "expression", "satisfied_need", "predicted_need", "mar", "end_reason"):
-        write(trials[name], t, rows, getattr(reaction, name))
+        write(trials[name], t, rows, getattr(reaction, name), _FILLS[name])
     if seeds is not None:
-        write(trials["view_seed"], t, rows, seeds)
-    if levels is not None:
+        write(trials["view_seed"], t, rows, seeds, _FILLS["view_seed"])
+    if levels is not None:  # read only for trials that happened: no fill
         write_by_need(levels, t, rows, prompt.levels)
         write_by_need(motivation, t, rows, prompt.motivation)
 
 
 def _writers(rows: int, sessions: int):
-    """How ``table[t, rows] = values`` is done, for the (trials, sessions) tables and for the
-    (trials, sessions, needs) ones: whole rows while every session runs (a plain copy), compiled
-    loops once some have ended, else NumPy's scatter."""
+    """How row ``t`` of the record gets ``values`` at ``rows`` (and its fill elsewhere), for the
+    (trials, sessions) tables, and how ``table[t, rows] = values`` is done for the (trials,
+    sessions, needs) ones: whole rows while every session runs (a plain copy), compiled loops
+    once some have ended, else NumPy."""
     if rows == sessions:
         return _write_every_row, _write_every_row
     if kernels.on(rows):
-        from babblelab.simulate.kernels import write_column, write_rows
+        from babblelab.simulate.kernels import write_row, write_rows
 
-        return write_column.compiled(), write_rows.compiled()  # 16 calls a trial: without the wrapper's
-    return _scatter, _scatter
+        return write_row.compiled(), write_rows.compiled()  # 16 calls a trial: without the wrapper's
+    return _fill_and_scatter, _scatter
 
 
-def _write_every_row(table, t, rows, values):
+def _write_every_row(table, t, rows, values, fill=None):
     table[t] = values
+
+
+def _fill_and_scatter(table, t, rows, values, fill):
+    table[t] = fill
+    table[t, rows] = values
 
 
 def _scatter(table, t, rows, values):
@@ -193,6 +211,7 @@ def run_trials(robot: Robot, caregiver, on_step=None, record_levels: bool = True
     active = np.arange(n)
     for t in range(steps):
         if not len(active):
+            _fill_the_rest(trials, t, robot.perceiver.needs_views)
             break
         prompt = robot.prompt(active)
         objects, p_object = caregiver.draw(active, prompt.iteration, prompt.word, prompt.need)
