@@ -202,7 +202,7 @@ class BatchCaregiver:
 
     # What callers use ---------------------------------------------------------------------
     def _mixes(self) -> bool:
-        return bool(np.any(self.settings["perseveration"]) or np.any(self.settings["lapse"]))
+        return _any_nonzero(self.settings["perseveration"]) or _any_nonzero(self.settings["lapse"])
 
     def probabilities(self, rows, iteration, word, need) -> np.ndarray:
         """(len(rows), objects): the chance of each object, given what each session has observed."""
@@ -301,6 +301,12 @@ class PerSessionCaregivers(BatchCaregiver):
         for i, row in enumerate(rows):
             self.instances[row].observe(self.vocabularies[row][int(word[i])], self.object_ids[int(objects[i])],
                                         int(reward[i]), EXPRESSIONS[int(expression[i])])
+
+
+def _any_nonzero(value) -> bool:
+    """``np.any(value)`` for a parameter: a float is compared as it is (np.any of a float costs
+    microseconds, and the simulator asks every trial)."""
+    return value != 0.0 if isinstance(value, float) else bool(np.any(value))
 
 
 def _checked_probabilities(values, n_objects: int, label: str) -> np.ndarray:

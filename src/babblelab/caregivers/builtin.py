@@ -242,7 +242,8 @@ class ATPCaregiver(BatchCaregiver):
 
     def model_weights(self, rows, iteration, word, need):
         if kernels.on(len(rows)):
-            return np.exp(self._shifted_choice_values(rows, word))
+            exponents = self._shifted_choice_values(rows, word)
+            return np.exp(exponents, out=exponents)  # a fresh array of the kernel's: no second one
         return softmax_weights(self.values(rows, word), self.column("beta", self._select(rows)))
 
     def _shifted_choice_values(self, rows, word) -> np.ndarray:

@@ -220,9 +220,11 @@ def run_trials(robot: Robot, caregiver, on_step=None, record_levels: bool = True
         caregiver.observe(active, reaction.iteration, prompt.word, objects, reaction.reward, reaction.expression)
         _record(trials, levels, motivation, t, active, prompt, objects, p_object, reaction, seeds)
         finished = reaction.end_reason > 0
-        active = active[~finished]
+        ended = int(np.count_nonzero(finished))
+        if ended:  # else the same rows go on: no copy of them
+            active = active[~finished]
         if on_step is not None:
-            on_step(int(finished.sum()))
+            on_step(ended)
     trials["word_paid_off"] = word_paid_off(trials["word"], trials["reward"]).astype(np.int8)
     return BatchResult(study, robot.condition.name, robot.condition.feedback, int(seed), caregiver.name, robot.perception,
                        robot.policy.name, robot.sessions, robot.vocabulary, trials, levels, motivation)
