@@ -180,6 +180,18 @@ def _scatter(table, t, rows, values):
     table[t, rows] = values
 
 
+def _paid_off(words: np.ndarray, rewards: np.ndarray) -> np.ndarray:
+    """``word_paid_off`` of the record as int8, compiled for big batches (NumPy's steps widen
+    the record's int8 words and run a gather and a scatter per trial)."""
+    if kernels.on(words.shape[1]) and words.size:
+        from babblelab.simulate.kernels import paid_off
+
+        paid = np.empty(words.shape, dtype=np.int8)
+        paid_off(words, rewards, int(words.max()) + 2, paid)
+        return paid
+    return word_paid_off(words, rewards).astype(np.int8)
+
+
 def _views(robot: Robot, rows, iteration, objects):
     if not robot.perceiver.needs_views:
         return None, None
@@ -225,6 +237,6 @@ def run_trials(robot: Robot, caregiver, on_step=None, record_levels: bool = True
             active = active[~finished]
         if on_step is not None:
             on_step(ended)
-    trials["word_paid_off"] = word_paid_off(trials["word"], trials["reward"]).astype(np.int8)
+    trials["word_paid_off"] = _paid_off(trials["word"], trials["reward"])
     return BatchResult(study, robot.condition.name, robot.condition.feedback, int(seed), caregiver.name, robot.perception,
                        robot.policy.name, robot.sessions, robot.vocabulary, trials, levels, motivation)

@@ -7,6 +7,8 @@ casts them (the record's small integer types hold every value the engine gives).
 
 from __future__ import annotations
 
+import numpy as np
+
 from babblelab.kernels import kernel
 
 
@@ -25,3 +27,17 @@ def write_rows(table, t, rows, values):
     for i in range(len(rows)):
         for j in range(values.shape[1]):
             table[t, rows[i], j] = values[i, j]
+
+
+@kernel
+def paid_off(words, rewards, width, paid):
+    """``session.metrics.word_paid_off`` of a batch's record into ``paid``: per trial, whether the
+    session's word had been followed by a positive outcome before. ``words`` is -1 where a session
+    has ended (its reward 0 then, which pays nothing off), so word w is slot w + 1 of a session's
+    ``width`` slots."""
+    seen = np.zeros(words.shape[1] * width, dtype=np.bool_)
+    for t in range(words.shape[0]):
+        for s in range(words.shape[1]):
+            slot = s * width + np.int64(words[t, s]) + 1
+            paid[t, s] = seen[slot]
+            seen[slot] = seen[slot] | (rewards[t, s] > 0)  # no branch: a reward is as good as random
