@@ -37,11 +37,14 @@ def prompt(rows, iteration, levels, clock, stimulus, decay, threshold, max_ticks
     n_out, need, ticks = np.empty(count, np.int64), np.empty(count, np.int64), np.empty(count, np.int64)
     after, m = np.empty((count, needs)), np.empty((count, needs))
     word, p_word, known = np.empty(count, np.int64), np.empty(count), np.empty(count, np.bool_)
-    before, stimulus_now = np.empty((count, needs)), np.empty((count, needs))
-    for j in range(needs):
-        for i in range(count):
-            before[i, j], stimulus_now[i, j] = levels[rows[i], j], stimulus[rows[i], j]
-    wait_columns(before, stimulus_now, decay, threshold, max_ticks, ticks, after, m)
+    if count == levels.shape[0]:  # every session is in the step, rows 0, 1, … in order: no gather
+        wait_columns(levels, stimulus, decay, threshold, max_ticks, ticks, after, m)
+    else:
+        before, stimulus_now = np.empty((count, needs)), np.empty((count, needs))
+        for j in range(needs):
+            for i in range(count):
+                before[i, j], stimulus_now[i, j] = levels[rows[i], j], stimulus[rows[i], j]
+        wait_columns(before, stimulus_now, decay, threshold, max_ticks, ticks, after, m)
     p = np.empty(q.shape[2])
     for i in range(count):
         row = rows[i]
