@@ -175,10 +175,12 @@ class Robot:
         """``rows`` for plain gathers, or a slice while every session is in the step (no copy)."""
         return slice(None) if len(rows) == len(self.sessions) else rows
 
-    def prompt(self, rows: np.ndarray) -> Prompt:
-        """Ticks pass until a need is strong enough; the robot expresses it and babbles."""
+    def prompt(self, rows: np.ndarray, into: tuple[np.ndarray, np.ndarray] | None = None) -> Prompt:
+        """Ticks pass until a need is strong enough; the robot expresses it and babbles. The rows'
+        levels and motivation are written into ``into`` (two (rows, needs) tables) when given:
+        the simulator passes its record's, so the compiled rule writes them there at once."""
         if self._prompt_compiles(rows):
-            return self._prompt_compiled(rows)
+            return self._prompt_compiled(rows, into)
         at = self._select(rows)
         n = self.iteration[at] + 1
         stimulus = self.perceiver.stimulus()[at]
@@ -190,6 +192,8 @@ class Robot:
         known = self.values.wins.reshape(-1)[self.values.flat_index(rows, need, word)] > 0
         self.pending_need[at] = need
         self.pending_word[at] = word
+        if into is not None:
+            into[0][...], into[1][...] = levels, m
         return Prompt(n, need, ticks, levels, m, word, p_word, known)
 
     def _prompt_compiles(self, rows: np.ndarray) -> bool:
@@ -198,15 +202,17 @@ class Robot:
         return (kernels.on(len(rows)) and self.study.motivation.noise == 0.0 and policy.name in ("epsilon_greedy", "greedy")
                 and policy.ties == "uniform" and self.values.q.shape[2] <= WIDE)
 
-    def _prompt_compiled(self, rows: np.ndarray) -> Prompt:
+    def _prompt_compiled(self, rows: np.ndarray, into: tuple[np.ndarray, np.ndarray] | None) -> Prompt:
         from babblelab.session.kernels import prompt
 
         spec = self.study.motivation
         epsilon = self.policy.epsilon if self.policy.name == "epsilon_greedy" else 0.0
-        return Prompt(*prompt(rows, self.iteration, self.levels, self.clock, self.perceiver.stimulus(), self.decay,
-                              float(spec.threshold), int(spec.max_ticks), self.streams.keys("need_tie"), self.values.q,
-                              self.values.wins, float(epsilon), self.streams.keys("policy"), self.pending_need,
-                              self.pending_word))
+        levels, m = into if into is not None else (np.empty((len(rows), len(self.decay))), np.empty((len(rows), len(self.decay))))
+        n, need, ticks, word, p_word, known = prompt(
+            rows, self.iteration, self.levels, self.clock, self.perceiver.stimulus(), self.decay, float(spec.threshold),
+            int(spec.max_ticks), self.streams.keys("need_tie"), self.values.q, self.values.wins, float(epsilon),
+            self.streams.keys("policy"), self.pending_need, self.pending_word, levels, m)
+        return Prompt(n, need, ticks, levels, m, word, p_word, known)
 
     def _wait_for_need(self, at: np.ndarray | slice, rows: np.ndarray,
                        stimulus: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

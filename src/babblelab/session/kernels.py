@@ -29,13 +29,13 @@ CONVERGED, NEEDS_FULFILLED, MAX_ITERATIONS = 1, 2, 3
 
 @kernel
 def prompt(rows, iteration, levels, clock, stimulus, decay, threshold, max_ticks, tie_keys, q, wins, epsilon,
-           policy_keys, pending_need, pending_word):
-    """Ticks pass, a need is expressed and a word babbled; updates the state of ``rows`` in place.
+           policy_keys, pending_need, pending_word, after, m):
+    """Ticks pass, a need is expressed and a word babbled; updates the state of ``rows`` in place
+    and writes each row's levels and motivation into ``after`` and ``m`` (rows, needs).
 
-    Returns (iteration, need, ticks, levels, motivation, word, p_word, word_known) per row."""
+    Returns (iteration, need, ticks, word, p_word, word_known) per row."""
     count, needs = len(rows), levels.shape[1]
     n_out, need, ticks = np.empty(count, np.int64), np.empty(count, np.int64), np.empty(count, np.int64)
-    after, m = np.empty((count, needs)), np.empty((count, needs))
     word, p_word, known = np.empty(count, np.int64), np.empty(count), np.empty(count, np.bool_)
     if count == levels.shape[0]:  # every session is in the step, rows 0, 1, … in order: no gather
         wait_columns(levels, stimulus, decay, threshold, max_ticks, ticks, after, m)
@@ -59,7 +59,7 @@ def prompt(rows, iteration, levels, clock, stimulus, decay, threshold, max_ticks
         n_out[i], need[i], word[i], p_word[i] = n, best, chosen, chance
         known[i] = wins[row, best, chosen] > 0
         pending_need[row], pending_word[row] = best, chosen
-    return n_out, need, ticks, after, m, word, p_word, known
+    return n_out, need, ticks, word, p_word, known
 
 
 @kernel

@@ -153,6 +153,14 @@ def _record(trials, levels, motivation, t, rows, prompt, objects, p_object, reac
         write_by_need(motivation, t, rows, prompt.motivation)
 
 
+def _levels_row(levels, motivation, t: int, every_session: bool) -> tuple[np.ndarray, np.ndarray] | None:
+    """Row ``t`` of the recorded levels and motivation for the prompt to write into, while every
+    session runs (a copy of two (sessions, needs) tables a trial saved), else None."""
+    if levels is None or motivation is None or not every_session:
+        return None
+    return levels[t], motivation[t]
+
+
 def _writers(rows: int, sessions: int):
     """How row ``t`` of the record gets ``values`` at ``rows`` (and its fill elsewhere), for the
     (trials, sessions) tables, and how ``table[t, rows] = values`` is done for the (trials,
@@ -225,12 +233,14 @@ def run_trials(robot: Robot, caregiver, on_step=None, record_levels: bool = True
         if not len(active):
             _fill_the_rest(trials, t, robot.perceiver.needs_views)
             break
-        prompt = robot.prompt(active)
+        into = _levels_row(levels, motivation, t, len(active) == n)
+        prompt = robot.prompt(active, into)
         objects, p_object = caregiver.draw(active, prompt.iteration, prompt.word, prompt.need)
         views, seeds = _views(robot, active, prompt.iteration, objects)
         reaction = robot.receive(active, objects, views)
         caregiver.observe(active, reaction.iteration, prompt.word, objects, reaction.reward, reaction.expression)
-        _record(trials, levels, motivation, t, active, prompt, objects, p_object, reaction, seeds)
+        _record(trials, levels if into is None else None, motivation, t, active, prompt, objects, p_object, reaction,
+                seeds)
         finished = reaction.end_reason > 0
         ended = int(np.count_nonzero(finished))
         if ended:  # else the same rows go on: no copy of them
