@@ -196,6 +196,7 @@ class ATPCaregiver(BatchCaregiver):
         self.identity_sum = np.zeros((k, n))
         self.expecting = np.zeros(n)
         self._cue_memo: tuple[np.ndarray, np.ndarray] | None = None
+        self._pairs_memo: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._every_row = np.arange(n)
         self._session_values: dict[str, np.ndarray] = {}
 
@@ -210,15 +211,25 @@ class ATPCaregiver(BatchCaregiver):
         return self._session_values[name]
 
     def _word_rows(self, rows, word):
-        return rows * self.n_words + word
+        """The (session, word) pairs of ``rows``. A trial's choice and the learning after it are
+        given the same two arrays (the engine's rows and the prompt's words), so the pairs made for
+        the choice serve the learning (until ``learn`` ends), and the cue memo finds them by
+        identity: computing and comparing 10,000 pairs twice a trial cost ~4 ns an iteration."""
+        memo = self._pairs_memo
+        if memo is not None and memo[0] is rows and memo[1] is word:
+            return memo[2]
+        pairs = rows * self.n_words + word
+        self._pairs_memo = (rows, word, pairs)  # holds both arrays, so their ids are not reused
+        return pairs
 
     def _cue(self, at, pairs) -> np.ndarray:
         """c in stored units (true c = stored × scale_p), (outcomes, rows): E[w] − |E[w]| · Ī.
 
         The choice and the learning after it need the same cue; it is remembered for the pairs
         it was made for until the next ``learn`` changes E (a cache: results never depend on it)."""
-        if self._cue_memo is not None and np.array_equal(self._cue_memo[0], pairs):
-            return self._cue_memo[1]
+        memo = self._cue_memo
+        if memo is not None and (memo[0] is pairs or np.array_equal(memo[0], pairs)):
+            return memo[1]
         cue = self._compute_cue(at, pairs)
         self._cue_memo = (pairs, cue)
         return cue
@@ -269,7 +280,7 @@ class ATPCaregiver(BatchCaregiver):
         won_alpha = np.where(reward > 0, alpha, 0.0)
         self._learn_prospective(at, pairs, objects, won_alpha)  # with the cue at choice
         self._learn_expectancy(at, pairs, expression, won_alpha)
-        self._cue_memo = None
+        self._cue_memo = self._pairs_memo = None
 
     def _learn_compiled(self, at, rows, pairs, objects, reward, expression):
         from babblelab.caregivers.kernels import learn
@@ -278,7 +289,7 @@ class ATPCaregiver(BatchCaregiver):
               self.expecting, self.scale_r, self.scale_p, self._cue(at, pairs), self._per_session("alpha"),
               self._per_session("forgetting"), self._per_session("prospective_forgetting"), rows, pairs, objects,
               reward, expression)
-        self._cue_memo = None
+        self._cue_memo = self._pairs_memo = None
 
     def _learn_retrospective(self, at, pairs, objects, reward, alpha):
         scale = self.scale_r[at]
@@ -317,7 +328,7 @@ class ATPCaregiver(BatchCaregiver):
     def forget(self, retained):
         """Between sessions every trace (R, E and M) decays towards its starting 0, keeping the share
         ``retained``: the per-trial forgetting's own mechanism, the stored scales, applied once."""
-        self._cue_memo = None
+        self._cue_memo = self._pairs_memo = None
         if retained < 1e-100:  # all but nothing kept: start afresh (the identities of E would not follow a 0)
             for table in (self.retrospective, self.expectancy, self.mediation, self.identity_sum, self.expecting):
                 table[...] = 0.0
