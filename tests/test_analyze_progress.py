@@ -55,3 +55,11 @@ def test_no_progress_leaves_only_the_error_line(monkeypatch, tmp_path):
         assert main(["analyze", missing, "--out", str(tmp_path / "r"), *flags]) == 2
         assert terminal.getvalue().startswith(f"reading {missing} … ") is shows_step
         assert terminal.getvalue().splitlines()[-1] == f"babblelab: error: export folder not found: {missing}"
+
+
+def test_an_out_folder_that_cannot_be_made_is_named_as_bad_input(capsys, tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    assert main(["analyze", str(FIXTURE), "--out", str(blocker / "report"), "--no-progress"]) == 2
+    error = capsys.readouterr().err
+    assert error.startswith(f"babblelab: error: cannot use {blocker}") and "internal error" not in error

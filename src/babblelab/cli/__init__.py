@@ -62,12 +62,24 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("babblelab: interrupted", file=sys.stderr)
         return 130
-    except Exception as error:  # a bug, not bad input: one line, the traceback only on request
-        if os.environ.get("BABBLELAB_DEBUG"):
-            raise
-        print(f"babblelab: internal error: {type(error).__name__}: {error} "
-              "(set BABBLELAB_DEBUG=1 to see the traceback, and please report it)", file=sys.stderr)
-        return 1
+    except OSError as error:
+        if error.filename is None:  # not about a path the user can fix: treated as a bug below
+            return _internal_error(error)
+        # A folder that cannot be made, a file that cannot be opened or found: the
+        # user's to fix, whichever command met it, so named like any other bad input.
+        print(f"babblelab: error: cannot use {error.filename}: {error.strerror or error}", file=sys.stderr)
+        return 2
+    except Exception as error:
+        return _internal_error(error)
+
+
+def _internal_error(error: Exception) -> int:
+    """A bug, not bad input: one line, the traceback only on request."""
+    if os.environ.get("BABBLELAB_DEBUG"):
+        raise error
+    print(f"babblelab: internal error: {type(error).__name__}: {error} "
+          "(set BABBLELAB_DEBUG=1 to see the traceback, and please report it)", file=sys.stderr)
+    return 1
 
 
 def console() -> None:
