@@ -29,7 +29,8 @@ from server_helpers import (  # noqa: F401  (db_url is a fixture)
 
 SESSIONS = 4
 OBJECTS = ("cookie", "drink", "teddy")
-TOML = study_toml(rule="max_iterations", max_iterations=200)
+MAX_ITERATIONS = 200
+TOML = study_toml(rule="max_iterations", max_iterations=MAX_ITERATIONS)
 
 
 def choice(session_number: int, iteration: int) -> str:
@@ -44,6 +45,7 @@ class Driver(threading.Thread):
         self.base, self.token, self.number = base, token, number
         self.acked: dict[int, dict] = {}  # iteration -> outcome the server acknowledged
         self.sent: dict[int, str] = {}  # iteration -> object, acknowledged or in flight
+        self.cut_off = False  # the kill, not the session's end, stopped this participant
 
     def run(self) -> None:
         with httpx.Client(base_url=self.base, headers=bearer(self.token), timeout=10) as client:
@@ -54,9 +56,12 @@ class Driver(threading.Thread):
                 try:
                     response = client.post("/api/session/give", json={"iteration": iteration, "object": obj})
                 except httpx.HTTPError:
+                    self.cut_off = True
                     return  # killed: this give may or may not have been committed
                 assert response.status_code == 200, response.text
                 self.acked[iteration] = response.json()
+                if self.acked[iteration]["next"] is None:
+                    return  # a fast participant can finish before the kill; others are still mid-traffic
                 iteration += 1
 
 
@@ -95,6 +100,7 @@ def test_sigkill_loses_nothing_acknowledged_and_resumes_identically(db_url, tmp_
     finally:
         first.kill()
     assert all(len(d.acked) >= 5 for d in drivers), "the drivers made too little progress before the kill"
+    assert any(d.cut_off for d in drivers), "every session ended before the kill: nothing was cut mid-traffic"
 
     second = ServerProcess(db_url, tmp_path).start()
     try:
@@ -110,13 +116,13 @@ def _check_session(client: httpx.Client, admin: dict, url: str, body: dict, driv
     headers = bearer(body["session_token"])
     session_id = body["session_id"]
     state = client.get("/api/session", headers=headers).json()
-    done = state["iteration"] - 1  # iterations the log holds
-    acked = max(driver.acked)
-    assert done in (acked, acked + 1), f"{session_id}: acknowledged {acked} trials, the log holds {done}"
-
     events = stored_events(url, session_id)
     assert [seq for seq, _, _ in events] == list(range(len(events))), "seqs must be dense and unique"
-    assert [kind for _, kind, _ in events].count("outcome") == done
+    done = [kind for _, kind, _ in events].count("outcome")  # iterations the log holds
+    acked = max(driver.acked)
+    assert done in (acked, acked + 1), f"{session_id}: acknowledged {acked} trials, the log holds {done}"
+    ended = state["prompt"] is None
+    assert ended == (done == MAX_ITERATIONS) and state["iteration"] == (done if ended else done + 1)
 
     for iteration, outcome in driver.acked.items():  # nothing acknowledged was lost or changed
         resent = client.post("/api/session/give", headers=headers,
@@ -129,14 +135,17 @@ def _check_session(client: httpx.Client, admin: dict, url: str, body: dict, driv
     assert [(e.seq, e.type, json.loads(json.dumps(e.data))) for e in reference.events] == events
     detail = client.get(f"/api/admin/sessions/{session_id}", headers=admin).json()
     assert detail["robot_digest"] == reference.robot_digest()
+    if ended:  # it finished before the kill: nothing is left to carry on with
+        return
     assert state["prompt"] == {"iteration": reference.prompt.iteration, "word": reference.prompt.word,
                                "audio_url": f"/api/audio/word/{reference.prompt.word}.wav",
                                "spoken_by_robot": False}  # no robot body on this server
 
-    for iteration in range(done + 1, done + 4):  # and it carries on exactly as the uninterrupted robot
+    for iteration in range(done + 1, min(done + 4, MAX_ITERATIONS + 1)):  # it carries on as the uninterrupted robot
         obj = choice(99, iteration)
         outcome = client.post("/api/session/give", headers=headers, json={"iteration": iteration, "object": obj}).json()
         expected = reference.give(obj)
-        assert (outcome["reward"], outcome["expression"], outcome["next"]["word"]) == (
-            expected.reward, expected.expression, expected.next.word)
+        next_word = outcome["next"]["word"] if outcome["next"] else None
+        assert (outcome["reward"], outcome["expression"], next_word) == (
+            expected.reward, expected.expression, expected.next.word if expected.next else None)
     assert client.get(f"/api/admin/sessions/{session_id}", headers=admin).json()["robot_digest"] == reference.robot_digest()
