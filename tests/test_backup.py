@@ -32,13 +32,14 @@ from server_helpers import (  # noqa: F401  (db_url is a fixture)
     study_toml,
 )
 
-TOML = study_toml(rule="max_iterations", max_iterations=500)
+# Long enough that the sessions are still running when the backup starts, however fast the machine.
+TOML = study_toml(rule="max_iterations", max_iterations=5000)
 OBJECTS = ("cookie", "drink", "teddy")
 PARTICIPANTS = 3
 
 
 class Giver(threading.Thread):
-    """A participant giving as fast as the server answers, until told to stop."""
+    """A participant giving as fast as the server answers, until told to stop or the session ends."""
 
     def __init__(self, base: str, number: int):
         super().__init__(daemon=True)
@@ -46,9 +47,16 @@ class Giver(threading.Thread):
         self.stop = threading.Event()
         self.acked: list[float] = []  # monotonic time each give was acknowledged
         self.session_id = ""
-        self.refused = ""  # a give the server refused (the test fails on it)
+        self.refused = ""  # a give the server refused, or what broke this thread (the test fails on it)
+        self.finished = False  # the session reached its last trial: a fast participant may, whatever the others do
 
     def run(self) -> None:
+        try:
+            self._give_until_stopped()
+        except Exception as error:  # reported to the test's own thread, which fails on it
+            self.refused = f"{type(error).__name__}: {error}"
+
+    def _give_until_stopped(self) -> None:
         joined = httpx.post(f"{self.base}/api/studies/srv/join", timeout=10).json()
         self.session_id = joined["session_id"]
         with httpx.Client(base_url=self.base, headers=bearer(joined["session_token"]), timeout=10) as client:
@@ -61,7 +69,13 @@ class Giver(threading.Thread):
                     self.refused = response.text
                     return
                 self.acked.append(time.monotonic())
+                if response.json()["next"] is None:
+                    self.finished = True
+                    return
                 iteration += 1
+
+    def done(self) -> bool:
+        return self.finished or bool(self.refused)
 
 
 def wait_until(condition, what: str, timeout: float = 90.0) -> None:
@@ -102,12 +116,13 @@ def test_backup_during_live_gives_restores_everything_acknowledged(db_url, tmp_p
     try:
         for giver in givers:
             giver.start()
-        wait_until(lambda: all(len(g.acked) >= 5 or g.refused for g in givers), "five gives each")
+        wait_until(lambda: all(len(g.acked) >= 5 or g.done() for g in givers), "five gives each")
         began = time.monotonic()
         acknowledged = {id(g): sum(1 for t in list(g.acked) if t < began) for g in givers}
+        live_at_backup = [g for g in givers if not g.done()]
         result = cli("backup", "--db", db_url, "--out", str(tmp_path / "backup.bin"))
         after = {id(g): len(g.acked) for g in givers}
-        wait_until(lambda: all(len(g.acked) > after[id(g)] + 2 or g.refused for g in givers), "gives after the backup")
+        wait_until(lambda: all(len(g.acked) > after[id(g)] + 2 or g.done() for g in givers), "gives after the backup")
     finally:
         for giver in givers:
             giver.stop.set()
@@ -116,6 +131,7 @@ def test_backup_during_live_gives_restores_everything_acknowledged(db_url, tmp_p
         server.stop()
     assert not [g.refused for g in givers if g.refused]
     assert all(acknowledged.values()), "the test needs gives acknowledged before the backup"
+    assert live_at_backup, "every session ended before the backup: none was backed up mid-traffic"
     assert result["backend"] == ("sqlite" if db_url.startswith("sqlite") else "postgresql")
 
     kind = "sqlite" if db_url.startswith("sqlite") else "postgres"
@@ -131,7 +147,8 @@ def test_backup_during_live_gives_restores_everything_acknowledged(db_url, tmp_p
             prefix = live[giver.session_id][:len(events)]
             assert events == prefix
             assert Session.replay(study, events).robot_digest() == Session.replay(study, prefix).robot_digest()
-        assert len(live[givers[0].session_id]) > len(restored[givers[0].session_id])  # gives went on after
+        # Gives went on after the backup in the sessions still running when it began.
+        assert any(len(live[g.session_id]) > len(restored[g.session_id]) for g in live_at_backup)
 
 
 def test_restore_refuses_a_database_that_is_not_empty(db_url, tmp_path):
