@@ -1,8 +1,14 @@
 """Fixtures shared by several test files."""
 
 import os
+import time
+from datetime import UTC, datetime, timedelta
 
 import pytest
+
+# Longer than the slowest test that counts programme days on the real clock (a browser's
+# three-session programme takes under a minute on a loaded CI machine).
+DAY_CHANGE_MARGIN = timedelta(minutes=3)
 
 
 @pytest.fixture(scope="module")
@@ -26,3 +32,17 @@ def simulated_mini():
     yield daemon
     daemon.stop()
     assert daemon.process.returncode is not None
+
+
+@pytest.fixture
+def clear_of_midnight() -> None:
+    """Start the test at least DAY_CHANGE_MARGIN before the next UTC midnight (the studies' days are
+    UTC days), so the day the test computed is still the server's day when it asks.
+
+    Programme schedules are read off the server's real clock; a test that straddled midnight would
+    see a session due "today" turn late under it. Near midnight the test waits for the new day.
+    """
+    now = datetime.now(UTC)
+    next_midnight = datetime.combine(now.date() + timedelta(days=1), datetime.min.time(), UTC)
+    if next_midnight - now < DAY_CHANGE_MARGIN:
+        time.sleep((next_midnight - now).total_seconds() + 1.0)

@@ -10,7 +10,7 @@ import csv
 import json
 from pathlib import Path
 
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from babblelab.csvcells import FORMULA_STARTS, read_cell, safe_cell
@@ -76,6 +76,8 @@ def test_analysis_tables_mark_text_cells_and_keep_numbers(tmp_path: Path) -> Non
     assert row == {"label": "'=cmd|' /C calc'!A0", "value": "-0.5", "text_number": "'-1.5 (0.2)"}
 
 
+# No deadline: Hypothesis' default 200 ms per example is a wall-clock check a stalled CI worker can fail.
+@settings(deadline=None)
 @given(st.text(alphabet=st.sampled_from("'=+-@\t\rab1 "), max_size=8))
 def test_marking_is_undone_exactly(text: str) -> None:
     written = safe_cell(text)

@@ -32,6 +32,9 @@ from server_helpers import (  # noqa: F401  (db_url is a fixture)
     wrong_object,
 )
 
+# Their programme days are counted on the real clock.
+pytestmark = pytest.mark.usefixtures("clear_of_midnight")
+
 PROGRAMME_TOML = """
 slug = "prog"
 title = "Programme test"

@@ -37,6 +37,9 @@ from server_helpers import (  # noqa: F401  (db_url is a fixture)
     row_counts,
 )
 
+# Their programme days are counted on the real clock.
+pytestmark = pytest.mark.usefixtures("clear_of_midnight")
+
 ADDRESS = "anna.svensson@example.se"
 SENDER = "clinic@example.org"
 STUDY = """

@@ -84,7 +84,7 @@ def _object_for(need: str, right: bool) -> str:
     return next(o.id for o in STUDY.objects if (o.satisfies == need) == right)
 
 
-def test_a_later_session_opens_with_probes_that_give_no_feedback_and_survive_a_restart(db_url, tmp_path):
+def test_a_later_session_opens_with_probes_that_give_no_feedback_and_survive_a_restart(db_url, tmp_path, clear_of_midnight):
     create_study(db_url, PROBED_TOML)
     code, participant = _invite(db_url)
     with app_client(db_url, tmp_path / "audio") as client:

@@ -201,6 +201,7 @@ def check_heading(participant: Participant, audit: Audit, name: str, key: str, *
     audit.check(name)
 
 
+@pytest.mark.usefixtures("clear_of_midnight")  # its programme days are counted on the real clock
 @pytest.mark.parametrize("language", ["fr", "sv"])
 def test_every_other_screen_speaks_the_study_language(server: Server, browser: Any, language: str) -> None:
     panel_slug, programme_slug = f"e2e-panel-{language}", f"e2e-programme-{language}"

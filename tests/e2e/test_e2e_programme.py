@@ -22,6 +22,9 @@ from babblelab.store import open_store
 from babblelab.store.db import session_factory
 from babblelab.store.models import SessionRow
 
+# Their programme days are counted on the real clock.
+pytestmark = pytest.mark.usefixtures("clear_of_midnight")
+
 PASSWORD = "a programme e2e passphrase"
 SLUG = "e2e-programme"
 STUDY = f"""
