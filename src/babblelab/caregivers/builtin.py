@@ -195,8 +195,6 @@ class ATPCaregiver(BatchCaregiver):
         # words evoke an expectancy: the common identity Ī, kept up to date at each change of E.
         self.identity_sum = np.zeros((k, n))
         self.expecting = np.zeros(n)
-        self._cue_memo: tuple[np.ndarray, np.ndarray] | None = None
-        self._pairs_memo: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._every_row = np.arange(n)
         self._session_values: dict[str, np.ndarray] = {}
 
@@ -210,42 +208,19 @@ class ATPCaregiver(BatchCaregiver):
             self._session_values[name] = np.full(len(self.sessions), value) if np.ndim(value) == 0 else value
         return self._session_values[name]
 
-    def _word_rows(self, rows, word):
-        """The (session, word) pairs of ``rows``. A trial's choice and the learning after it are
-        given the same two arrays (the engine's rows and the prompt's words), so the pairs made for
-        the choice serve the learning (until ``learn`` ends), and the cue memo finds them by
-        identity: computing and comparing 10,000 pairs twice a trial cost ~4 ns an iteration."""
-        memo = self._pairs_memo
-        if memo is not None and memo[0] is rows and memo[1] is word:
-            return memo[2]
-        pairs = rows * self.n_words + word
-        self._pairs_memo = (rows, word, pairs)  # holds both arrays, so their ids are not reused
-        return pairs
+    def _pairs(self, rows, word) -> np.ndarray:
+        """The (session, word) positions of ``rows`` hearing ``word``: session·words + word."""
+        return rows * self.n_words + word
 
     def _cue(self, at, pairs) -> np.ndarray:
-        """c in stored units (true c = stored × scale_p), (outcomes, rows): E[w] − |E[w]| · Ī.
-
-        The choice and the learning after it need the same cue; it is remembered for the pairs
-        it was made for until the next ``learn`` changes E (a cache: results never depend on it)."""
-        memo = self._cue_memo
-        if memo is not None and (memo[0] is pairs or np.array_equal(memo[0], pairs)):
-            return memo[1]
-        cue = self._compute_cue(at, pairs)
-        self._cue_memo = (pairs, cue)
-        return cue
-
-    def _compute_cue(self, at, pairs) -> np.ndarray:
-        if kernels.on(len(pairs)):
-            from babblelab.caregivers.kernels import cue
-
-            return cue(self.expectancy, self.expecting, self.identity_sum, self._indices(at), pairs)
+        """c in stored units (true c = stored × scale_p), (outcomes, rows): E[w] − |E[w]| · Ī."""
         expectancy = np.take(self.expectancy, pairs, axis=1)  # several times faster than [:, pairs]
         per_word = row_sum(expectancy.T) / np.maximum(self.expecting[at], 1.0)
         return expectancy - per_word * self.identity_sum[:, at]
 
     def values(self, rows, word) -> np.ndarray:
         at = self._select(rows)
-        pairs = self._word_rows(rows, word)
+        pairs = self._pairs(rows, word)
         value = self.retrospective.reshape(-1, self.n_objects)[pairs] * self.scale_r[at, None]
         # κ and both stored scales (cue and M) fold into the cue before the sum over outcomes.
         cue = self._cue(at, pairs) * (self.value("kappa", at) * self.scale_p[at] ** 2)
@@ -261,35 +236,32 @@ class ATPCaregiver(BatchCaregiver):
         """What ``softmax_weights(self.values(...), β)`` takes the exponential of, compiled."""
         from babblelab.caregivers.kernels import shifted_choice_values
 
-        pairs = self._word_rows(rows, word)
         return shifted_choice_values(self.retrospective.reshape(-1, self.n_objects), self.scale_r, self.scale_p,
-                                     self.mediation, self._cue(self._select(rows), pairs), self._per_session("kappa"),
-                                     self._per_session("beta"), rows, pairs)
+                                     self.mediation, self.expectancy, self.expecting, self.identity_sum,
+                                     self._per_session("kappa"), self._per_session("beta"), rows, word)
 
     def learn(self, rows, iteration, word, objects, reward, expression):
-        at = self._select(rows)
-        pairs = self._word_rows(rows, word)
         if kernels.on(len(rows)):
-            self._learn_compiled(at, rows, pairs, objects, reward, expression)
+            self._learn_compiled(rows, word, objects, reward, expression)
             return
+        at = self._select(rows)
+        pairs = self._pairs(rows, word)
+        cue = self._cue(at, pairs)  # the cue at choice: the expectancies as they were before this trial's forgetting
         self._forget(rows)
         alpha = self.value("alpha", at)
         self._learn_retrospective(at, pairs, objects, reward, alpha)
         # Successes teach the prospective side; a zero step leaves the other rows as they are
         # (cheaper than gathering the winners).
         won_alpha = np.where(reward > 0, alpha, 0.0)
-        self._learn_prospective(at, pairs, objects, won_alpha)  # with the cue at choice
+        self._learn_prospective(at, cue, objects, won_alpha)
         self._learn_expectancy(at, pairs, expression, won_alpha)
-        self._cue_memo = self._pairs_memo = None
 
-    def _learn_compiled(self, at, rows, pairs, objects, reward, expression):
+    def _learn_compiled(self, rows, word, objects, reward, expression):
         from babblelab.caregivers.kernels import learn
 
         learn(self.retrospective.reshape(-1, self.n_objects), self.expectancy, self.mediation, self.identity_sum,
-              self.expecting, self.scale_r, self.scale_p, self._cue(at, pairs), self._per_session("alpha"),
-              self._per_session("forgetting"), self._per_session("prospective_forgetting"), rows, pairs, objects,
-              reward, expression)
-        self._cue_memo = self._pairs_memo = None
+              self.expecting, self.scale_r, self.scale_p, self._per_session("alpha"), self._per_session("forgetting"),
+              self._per_session("prospective_forgetting"), rows, word, objects, reward, expression)
 
     def _learn_retrospective(self, at, pairs, objects, reward, alpha):
         scale = self.scale_r[at]
@@ -298,11 +270,11 @@ class ATPCaregiver(BatchCaregiver):
         r = table[flat] * scale
         table[flat] = (r + alpha * (reward - r)) / scale
 
-    def _learn_prospective(self, at, pairs, objects, alpha):
+    def _learn_prospective(self, at, cue, objects, alpha):
         # Normalised Widrow–Hoff from the cue at choice to the object reinforced:
         # M[·, o] += α c (1(o given) − c · M[·, o]) / |c|², in true values (stored × scale_p).
         scale = self.scale_p[at]
-        cue = self._cue(at, pairs) * scale
+        cue = cue * scale
         power = row_sum(cue.T * cue.T)
         step = np.where(power > 1e-12, alpha / (scale * np.maximum(power, 1e-12)), 0.0)
         mediation = self.mediation[:, :, at]  # a view while every session is in the step
@@ -328,7 +300,6 @@ class ATPCaregiver(BatchCaregiver):
     def forget(self, retained):
         """Between sessions every trace (R, E and M) decays towards its starting 0, keeping the share
         ``retained``: the per-trial forgetting's own mechanism, the stored scales, applied once."""
-        self._cue_memo = self._pairs_memo = None
         if retained < 1e-100:  # all but nothing kept: start afresh (the identities of E would not follow a 0)
             for table in (self.retrospective, self.expectancy, self.mediation, self.identity_sum, self.expecting):
                 table[...] = 0.0

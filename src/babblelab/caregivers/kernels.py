@@ -3,7 +3,7 @@
 Operation for operation the NumPy rules of ``ATPCaregiver`` (tests/test_kernels.py checks the
 bits): sums over outcomes run left to right from 0 as ``einsum`` accumulates, or from the first
 term as ``rowwise.row_sum`` does, each where its rule uses it. ``exp`` stays in NumPy.
-Rows are indices into the sessions; ``pairs`` are (session, word) positions, session·words + word.
+Rows are indices into the sessions; a (session, word) pair is the position session·words + word.
 """
 
 from __future__ import annotations
@@ -13,36 +13,37 @@ import numpy as np
 from babblelab.kernels import kernel, step
 
 
-@kernel
-def cue(expectancy, expecting, identity_sum, rows, pairs):
-    """c in stored units, (outcomes, rows): E[w] − |E[w]| · Ī."""
-    outcomes = expectancy.shape[0]
-    out = np.empty((outcomes, len(rows)))
-    for i in range(len(rows)):
-        strength = expectancy[0, pairs[i]]
-        for e in range(1, outcomes):
-            strength += expectancy[e, pairs[i]]
-        per_word = strength / max(expecting[rows[i]], 1.0)
-        for e in range(outcomes):
-            out[e, i] = expectancy[e, pairs[i]] - per_word * identity_sum[e, rows[i]]
-    return out
+@step
+def cue_at(expectancy, expecting, identity_sum, row, pair, out, i):
+    """The cue in stored units, E[w] − |E[w]| · Ī, of session ``row`` hearing the word of ``pair``,
+    into column ``i`` of ``out`` (outcomes, ·): ``ATPCaregiver._cue`` for one row."""
+    strength = expectancy[0, pair]
+    for e in range(1, expectancy.shape[0]):
+        strength += expectancy[e, pair]
+    share = strength / max(expecting[row], 1.0)
+    for e in range(expectancy.shape[0]):
+        out[e, i] = expectancy[e, pair] - share * identity_sum[e, row]
 
 
 @kernel
-def shifted_choice_values(retrospective, scale_r, scale_p, mediation, cue, kappa, beta, rows, pairs):
+def shifted_choice_values(retrospective, scale_r, scale_p, mediation, expectancy, expecting, identity_sum, kappa, beta,
+                          rows, word):
     """β (R[w] + κ c · M) less each row's maximum: the exponent of the softmax choice.
 
     ``retrospective`` is (session·word, objects); ``kappa`` and ``beta`` have one value per session."""
     outcomes, objects = mediation.shape[0], mediation.shape[1]
-    z = np.empty((len(rows), objects))
+    words = retrospective.shape[0] // len(scale_r)
+    z, cue = np.empty((len(rows), objects)), np.empty((outcomes, 1))
     for i in range(len(rows)):
         row = rows[i]
+        pair = row * words + word[i]
+        cue_at(expectancy, expecting, identity_sum, row, pair, cue, 0)
         cue_factor = kappa[row] * (scale_p[row] * scale_p[row])  # κ and both stored scales (cue and M)
         for o in range(objects):
             prospective = 0.0
             for e in range(outcomes):
-                prospective += (cue[e, i] * cue_factor) * mediation[e, o, row]
-            z[i, o] = beta[row] * (retrospective[pairs[i], o] * scale_r[row] + prospective)
+                prospective += (cue[e, 0] * cue_factor) * mediation[e, o, row]
+            z[i, o] = beta[row] * (retrospective[pair, o] * scale_r[row] + prospective)
         top = z[i, 0]
         for o in range(1, objects):
             top = max(top, z[i, o])
@@ -52,28 +53,37 @@ def shifted_choice_values(retrospective, scale_r, scale_p, mediation, cue, kappa
 
 
 @kernel
-def learn(retrospective, expectancy, mediation, identity_sum, expecting, scale_r, scale_p, cue, alpha, forgetting,
-          prospective_forgetting, rows, pairs, objects, reward, expression):
-    """A trial's forgetting, then every route's learning, in place (parameters: one value per session)."""
+def learn(retrospective, expectancy, mediation, identity_sum, expecting, scale_r, scale_p, alpha, forgetting,
+          prospective_forgetting, rows, word, objects, reward, expression):
+    """A trial's forgetting, then every route's learning, in place (parameters: one value per session).
+    The prospective route learns from the cue at choice, made from the expectancies before the forgetting."""
     # Scratch rows, allocated once per call (an allocation per row would cost more than the rule).
     outcomes = mediation.shape[0]
+    words = retrospective.shape[0] // len(scale_r)
     c, error, before, after = np.empty(outcomes), np.empty(mediation.shape[1]), np.empty(outcomes), np.empty(outcomes)
-    _forget(retrospective, expectancy, mediation, scale_r, scale_p, forgetting, prospective_forgetting, rows)
+    cue, folded = np.empty((outcomes, len(rows))), np.zeros(len(rows), dtype=np.bool_)
+    _forget(retrospective, expectancy, mediation, expecting, identity_sum, scale_r, scale_p, forgetting,
+            prospective_forgetting, rows, word, cue, folded)
     for i in range(len(rows)):
         row = rows[i]
-        _learn_retrospective(retrospective, scale_r[row], pairs[i], objects[i], reward[i], alpha[row])
+        pair = row * words + word[i]
+        _learn_retrospective(retrospective, scale_r[row], pair, objects[i], reward[i], alpha[row])
         won = alpha[row] if reward[i] > 0 else 0.0
         # A zero step adds only zeros, which leave every trace as it is (none is ever -0.0).
         if won != 0.0:
+            if not folded[i]:  # the forgetting left E as it was (only the scales moved): the cue at choice is the cue now
+                cue_at(expectancy, expecting, identity_sum, row, pair, cue, i)
             _learn_prospective(mediation, cue, scale_p[row], i, row, objects[i], won, c, error)
-            _learn_expectancy(expectancy, identity_sum, expecting, scale_p[row], row, pairs[i], expression[i], won,
+            _learn_expectancy(expectancy, identity_sum, expecting, scale_p[row], row, pair, expression[i], won,
                               before, after)
 
 
 @step
-def _forget(retrospective, expectancy, mediation, scale_r, scale_p, forgetting, prospective_forgetting, rows):
+def _forget(retrospective, expectancy, mediation, expecting, identity_sum, scale_r, scale_p, forgetting,
+            prospective_forgetting, rows, word, cue, folded):
     """Every row's decay through the stored scales, before any learning as in the NumPy rule; a
-    scale near underflow is folded back into its traces. All rows in one loop: a step called
+    scale near underflow is folded back into its traces (a row whose E is folded keeps its cue
+    at choice in ``cue`` first, and is marked ``folded``). All rows in one loop: a step called
     row by row with arrays and branches made numba count references (atomically) every row."""
     words = retrospective.shape[0] // len(scale_r)
     for i in range(len(rows)):
@@ -86,6 +96,8 @@ def _forget(retrospective, expectancy, mediation, scale_r, scale_p, forgetting, 
                     retrospective[pair, o] *= scale_r[row]
             scale_r[row] = 1.0
         if scale_p[row] < 1e-100:
+            cue_at(expectancy, expecting, identity_sum, row, row * words + word[i], cue, i)
+            folded[i] = True
             for e in range(expectancy.shape[0]):
                 for pair in range(row * words, (row + 1) * words):
                     expectancy[e, pair] *= scale_p[row]
