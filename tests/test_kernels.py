@@ -214,6 +214,37 @@ def test_small_batches_run_the_numpy_rules_by_default(monkeypatch):
         run_batch(study, "dot", load_caregiver("atp"), 1, np.arange(kernels.MIN_ROWS))
 
 
+def _record_with_ends(random, trials: int, sessions: int, words: int) -> tuple[np.ndarray, np.ndarray]:
+    """A batch's (word, reward) record as the simulator writes it: int8 words and rewards ±1 while
+    a session runs, then -1 and 0 from the trial it ended (some never end, some end after one trial)."""
+    word = random.integers(0, words, (trials, sessions)).astype(np.int8)
+    reward = np.where(random.random((trials, sessions)) < 0.4, 1, -1).astype(np.int8)
+    ended = random.integers(1, trials + 2, sessions)
+    after_end = np.arange(trials)[:, None] >= ended
+    word[after_end], reward[after_end] = -1, 0
+    return word, reward
+
+
+@pytest.mark.parametrize("shape", [(40, 300, 6), (1, 5, 3), (25, 1, 1), (30, 200, 40), (0, 10, 6)])
+def test_the_record_s_paid_off_words_are_word_paid_off(random, shape):
+    """The compiled paid_off of a record (simulate.batch) against the reference session.metrics.word_paid_off:
+    sessions that end (word -1, reward 0) at any trial or never, a reward 0 in a running session,
+    one session, one word, one trial, no trial."""
+    from babblelab.session.metrics import word_paid_off
+    from babblelab.simulate.batch import _paid_off
+
+    word, reward = _record_with_ends(random, *shape)
+    if reward.size:
+        reward[0, 0] = 0  # a trial that pays nothing off, though its session goes on
+    with kernels.using(True):
+        compiled = _paid_off(word, reward)
+    reference = word_paid_off(word, reward)
+    assert compiled.dtype == np.int8 and same_bits(compiled.astype(bool), reference)
+    every_session_runs = word_paid_off(np.maximum(word, 0), reward)  # no -1: the reference's codes start at 0
+    with kernels.using(True):
+        assert same_bits(_paid_off(np.maximum(word, 0), reward).astype(bool), every_session_runs)
+
+
 @pytest.mark.parametrize("size", [1, 6, 40])
 def test_vocabularies(size):
     from babblelab.mind.phonology import vocabularies
