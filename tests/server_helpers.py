@@ -11,6 +11,7 @@ import secrets
 import socket
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -199,6 +200,27 @@ def wrong_object(events: list[tuple[int, str, dict]], toml: str | None = None) -
 
 def bearer(token: str) -> dict[str, str]:
     return {"Authorization": f"Bearer {token}"}
+
+
+class CheckedThread(threading.Thread):
+    """A thread whose failure fails the test: ``finish`` joins it and raises, in the test's own
+    thread, what it raised (an exception left in a thread only becomes a warning)."""
+
+    def __init__(self, target=None, args: tuple = (), name: str | None = None) -> None:
+        super().__init__(target=target, args=args, name=name, daemon=True)
+        self.error: BaseException | None = None
+
+    def run(self) -> None:
+        try:
+            super().run()
+        except BaseException as error:  # kept for finish()
+            self.error = error
+
+    def finish(self, timeout: float = 60.0) -> None:
+        self.join(timeout)
+        assert not self.is_alive(), f"{self.name} still runs after {timeout} s"
+        if self.error is not None:
+            raise AssertionError(f"{self.name} failed: {self.error!r}") from self.error
 
 
 # A real server process ------------------------------------------------------------------------

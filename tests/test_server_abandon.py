@@ -4,7 +4,6 @@ them as abandoned (a ``session_ended`` event in the log), so dropouts stop count
 from __future__ import annotations
 
 import csv
-import threading
 import time
 from datetime import timedelta
 from pathlib import Path
@@ -17,6 +16,7 @@ from babblelab.store.models import utcnow
 from babblelab.study import parse_study
 from babblelab.tables import load
 from server_helpers import (  # noqa: F401 (db_url is a fixture)
+    CheckedThread,
     app_client,
     bearer,
     create_admin,
@@ -147,12 +147,12 @@ def test_two_servers_sweeping_at_once_end_a_session_once(db_url: str, tmp_path: 
         other = create_app(db_url, audio_dir=tmp_path / "audio", abandon_sweep_seconds=None)
         later = utcnow() + timedelta(hours=1)
         results: list[list[str]] = []
-        sweeps = [threading.Thread(target=lambda s=s: results.append(s.abandon_idle(later)))
+        sweeps = [CheckedThread(target=lambda s=s: results.append(s.abandon_idle(later)))
                   for s in (client.app.state.service, other.state.service) * 2]
         for sweep in sweeps:
             sweep.start()
         for sweep in sweeps:
-            sweep.join()
+            sweep.finish()
         other.state.engine.dispose()
         assert sorted(session for swept in results for session in swept) == [session_id]
         kinds = [kind for _, kind, _ in stored_events(db_url, session_id)]

@@ -8,7 +8,6 @@ the same gives).
 from __future__ import annotations
 
 import json
-import threading
 import time
 
 import httpx
@@ -18,6 +17,7 @@ from babblelab.store import open_store, repo
 from babblelab.store.db import session_factory
 from babblelab.study import parse_study
 from server_helpers import (  # noqa: F401  (db_url is a fixture)
+    CheckedThread,
     ServerProcess,
     bearer,
     create_admin,
@@ -37,17 +37,17 @@ def choice(session_number: int, iteration: int) -> str:
     return OBJECTS[(session_number * 7 + iteration * 3 + iteration // 2) % 3]
 
 
-class Driver(threading.Thread):
+class Driver(CheckedThread):
     """One participant giving as fast as the server answers, until the server dies."""
 
     def __init__(self, base: str, token: str, number: int):
-        super().__init__(daemon=True)
+        super().__init__(target=self._give_until_killed, name=f"participant {number}")
         self.base, self.token, self.number = base, token, number
         self.acked: dict[int, dict] = {}  # iteration -> outcome the server acknowledged
         self.sent: dict[int, str] = {}  # iteration -> object, acknowledged or in flight
         self.cut_off = False  # the kill, not the session's end, stopped this participant
 
-    def run(self) -> None:
+    def _give_until_killed(self) -> None:
         with httpx.Client(base_url=self.base, headers=bearer(self.token), timeout=10) as client:
             iteration = client.get("/api/session").json()["iteration"]
             while True:
@@ -91,12 +91,13 @@ def test_sigkill_loses_nothing_acknowledged_and_resumes_identically(db_url, tmp_
         drivers = [Driver(first.base, body["session_token"], n) for n, body in enumerate(joined)]
         for driver in drivers:
             driver.start()
-        deadline = time.monotonic() + 20
-        while min(len(d.acked) for d in drivers) < 5 and time.monotonic() < deadline:
+        deadline = time.monotonic() + 60
+        while (min(len(d.acked) for d in drivers) < 5 and not any(d.error for d in drivers)
+               and time.monotonic() < deadline):
             time.sleep(0.05)
         first.kill()  # mid-traffic
         for driver in drivers:
-            driver.join(timeout=15)
+            driver.finish(timeout=15)  # a refused give fails the test here
     finally:
         first.kill()
     assert all(len(d.acked) >= 5 for d in drivers), "the drivers made too little progress before the kill"

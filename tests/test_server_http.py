@@ -18,6 +18,7 @@ from babblelab.store import open_store
 from babblelab.store.export import export_study
 from babblelab.study import parse_study
 from server_helpers import (  # noqa: F401  (db_url is a fixture)
+    CheckedThread,
     app_client,
     bearer,
     create_study,
@@ -136,7 +137,7 @@ def test_concurrent_duplicate_gives_are_applied_once(client, tmp_path):
     """Duplicates race inside one server (queued per session) and across two (the log decides)."""
     _token, session_id, headers = consented(client)
     other = create_app(client.db_url, audio_dir=tmp_path / "audio")
-    replies, barrier = [], threading.Barrier(8)
+    replies, barrier = [], threading.Barrier(8, timeout=60)
     with TestClient(other) as second:
         second.get("/api/session", headers=headers)  # both servers hold the session in their cache
 
@@ -144,11 +145,11 @@ def test_concurrent_duplicate_gives_are_applied_once(client, tmp_path):
             barrier.wait()
             replies.append(server.post("/api/session/give", headers=headers, json={"iteration": 1, "object": "drink"}))
 
-        threads = [threading.Thread(target=send, args=(client if i % 2 else second,)) for i in range(8)]
+        threads = [CheckedThread(target=send, args=(client if i % 2 else second,)) for i in range(8)]
         for thread in threads:
             thread.start()
         for thread in threads:
-            thread.join()
+            thread.finish()
     other.state.engine.dispose()
     assert {r.status_code for r in replies} == {200}
     assert len({r.text for r in replies}) == 1

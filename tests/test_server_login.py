@@ -15,6 +15,7 @@ import httpx
 import pytest
 
 from server_helpers import (  # noqa: F401  (db_url and admin_client are fixtures)
+    CheckedThread,
     ServerProcess,
     admin_client,
     bearer,
@@ -80,6 +81,13 @@ def _give(http: httpx.Client, token: str, iteration: int) -> tuple[float, int, i
     return elapsed, response.status_code, response.json()["next"]["iteration"] if response.status_code == 200 else iteration
 
 
+def wait_for_logins(logins: list[int], count: int, timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while len(logins) < count:
+        assert time.monotonic() < deadline, f"the flood answered {len(logins)} logins in {timeout} s"
+        time.sleep(0.05)
+
+
 def test_a_login_flood_from_many_addresses_does_not_stall_participants(tmp_path):
     """8 clients flood wrong logins, each from ever new addresses (X-Forwarded-For from this trusted
     machine), so the per-address limit does not stop them: only the bound on checks does."""
@@ -108,10 +116,10 @@ def test_a_login_flood_from_many_addresses_does_not_stall_participants(tmp_path)
                 elapsed, status, iteration = _give(http, token, iteration)
                 assert status == 200
                 quiet.append(elapsed)
-            flooders = [threading.Thread(target=flood, args=(w,)) for w in range(8)]
+            flooders = [CheckedThread(target=flood, args=(w,), name=f"flooder {w}") for w in range(8)]
             for thread in flooders:
                 thread.start()
-            time.sleep(1.0)  # the flood is under way
+            wait_for_logins(logins, len(flooders))  # the flood is under way
             busy, until = [], time.monotonic() + 4.0
             while time.monotonic() < until and len(busy) < 100:
                 elapsed, status, iteration = _give(http, token, iteration)
@@ -119,7 +127,7 @@ def test_a_login_flood_from_many_addresses_does_not_stall_participants(tmp_path)
                 busy.append(elapsed)
             stop.set()
             for thread in flooders:
-                thread.join(timeout=30)
+                thread.finish(timeout=30)
     finally:
         stop.set()
         server.stop()

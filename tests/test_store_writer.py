@@ -17,7 +17,7 @@ from babblelab.store.db import session_factory
 from babblelab.store.repo import Append, LogMoved, TokenGone
 from babblelab.store.writer import GroupWriter
 from babblelab.study import parse_study
-from server_helpers import create_study, db_url, study_toml  # noqa: F401  (db_url is a fixture)
+from server_helpers import CheckedThread, create_study, db_url, study_toml  # noqa: F401  (db_url is a fixture)
 
 
 @pytest.fixture
@@ -80,11 +80,11 @@ def _blocked_batch(engine, writer: GroupWriter, units: list[object]) -> list[obj
     def hold(db):
         db.execute(text("SELECT 1"))  # a statement, so that this batch commits too
         inside.set()
-        release.wait(10)
+        release.wait(60)  # released once the units wait; the bound only ends a hang
 
-    holder = threading.Thread(target=writer.run, args=(hold,))
+    holder = CheckedThread(target=writer.run, args=(hold,), name="holder")
     holder.start()
-    assert inside.wait(10)
+    assert inside.wait(60)
     results: list[object] = [None] * len(units)
 
     def submit(i: int, unit: object) -> None:
@@ -93,14 +93,14 @@ def _blocked_batch(engine, writer: GroupWriter, units: list[object]) -> list[obj
         except Exception as error:  # the caller's view of its unit
             results[i] = error
 
-    threads = [threading.Thread(target=submit, args=(i, unit)) for i, unit in enumerate(units)]
+    threads = [CheckedThread(target=submit, args=(i, unit), name=f"unit {i}") for i, unit in enumerate(units)]
     for thread in threads:
         thread.start()
     while writer._queue.qsize() < len(units):
         threading.Event().wait(0.005)
     release.set()
     for thread in threads + [holder]:
-        thread.join(10)
+        thread.finish()
     return results
 
 
@@ -157,11 +157,11 @@ def test_concurrent_appenders_lose_and_duplicate_nothing(store):
             except Exception as error:
                 failures.append(error)
 
-    threads = [threading.Thread(target=append_many, args=pair) for pair in sessions]
+    threads = [CheckedThread(target=append_many, args=pair) for pair in sessions]
     for thread in threads:
         thread.start()
     for thread in threads:
-        thread.join(60)
+        thread.finish()
     writer.close()
     assert failures == []
     for session_id, _ in sessions:
