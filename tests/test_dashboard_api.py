@@ -12,6 +12,7 @@ import time
 import httpx
 import pytest
 
+from babblelab.server.dashboard import HEARTBEAT_SECONDS
 from server_helpers import (  # noqa: F401  (db_url is a fixture)
     ServerProcess,
     admin_client,
@@ -146,7 +147,12 @@ def test_bad_dashboard_requests_get_clear_4xx(client):
     assert client.get("/api/admin/dashboard/studies/srv/plots?include_pilot=maybe", headers=admin).status_code == 422
 
 
-def read_events(lines, want, timeout: float = 10.0) -> list[dict]:
+# How long a stream may stay silent: past the heartbeat, and well past the seconds of polls a
+# loaded machine takes to notice a logout (nothing is sent meanwhile). It bounds a hang only.
+STREAM_WAIT_S = 2 * HEARTBEAT_SECONDS
+
+
+def read_events(lines, want, timeout: float = STREAM_WAIT_S) -> list[dict]:
     """Server-sent events read off a stream's line iterator until ``want(events)`` holds."""
     events, current, deadline = [], {}, time.monotonic() + timeout
     for line in lines:
@@ -168,7 +174,7 @@ def test_stream_names_changed_sessions_and_resumes_from_last_event_id(db_url, tm
     create_admin(url)
     server = ServerProcess(url, tmp_path).start()
     try:
-        with httpx.Client(base_url=server.base, timeout=10) as http:
+        with httpx.Client(base_url=server.base, timeout=STREAM_WAIT_S) as http:
             admin = bearer(http.post("/api/admin/login", json={"username": "alice",
                                                                "password": "correct horse battery"}).json()["token"])
             with http.stream("GET", "/api/admin/dashboard/stream", headers=admin) as stream:

@@ -118,7 +118,7 @@ def picture_objects(workdir: Path) -> str:
             '[[objects]]\nid = "teddy"\nlabel = "Teddy"\nkey = "3"\nsatisfies = "curiosity"\nimage = "objects/teddy.png"\n')
 
 
-def wait_healthy(server: Server, timeout: float = 45.0) -> None:
+def wait_healthy(server: Server, timeout: float = 120.0) -> None:  # a loaded CI machine may take a minute
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if server.process.poll() is not None:
