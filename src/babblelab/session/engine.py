@@ -30,6 +30,12 @@ if TYPE_CHECKING:
     from babblelab.study.config import PolicySpec, RewardSpec, Study
 
 END_REASONS = ("", "converged", "needs_fulfilled", "max_iterations", "abandoned")
+# The types a trial's fields are written in where they are kept (the simulator's record): small
+# integers hold every value the engine gives, and are cheap to write and to hold.
+PROMPT_TYPES = {"iteration": np.int32, "need": np.int8, "ticks": np.int32, "word": np.int8, "p_word": np.float64,
+                "word_known": np.int8}
+REACTION_TYPES = {"reward": np.int8, "expression": np.int8, "satisfied_need": np.int8, "predicted_need": np.int8,
+                  "mar": np.float64, "end_reason": np.int8}
 _NO_TABLE = np.zeros(0, dtype=np.int64)  # non-DOT: the compiled rules draw the expression instead
 
 
@@ -175,10 +181,10 @@ class Robot:
         """``rows`` for plain gathers, or a slice while every session is in the step (no copy)."""
         return slice(None) if len(rows) == len(self.sessions) else rows
 
-    def prompt(self, rows: np.ndarray, into: tuple[np.ndarray, np.ndarray] | None = None) -> Prompt:
-        """Ticks pass until a need is strong enough; the robot expresses it and babbles. The rows'
-        levels and motivation are written into ``into`` (two (rows, needs) tables) when given:
-        the simulator passes its record's, so the compiled rule writes them there at once."""
+    def prompt(self, rows: np.ndarray, into: dict[str, np.ndarray] | None = None) -> Prompt:
+        """Ticks pass until a need is strong enough; the robot expresses it and babbles. When ``into``
+        is given (the simulator's record of this trial: levels and motivation (rows, needs), and each
+        field of ``PROMPT_TYPES``), the rows' values are written there too, by the compiled rule at once."""
         if self._prompt_compiles(rows):
             return self._prompt_compiled(rows, into)
         at = self._select(rows)
@@ -192,9 +198,10 @@ class Robot:
         known = self.values.wins.reshape(-1)[self.values.flat_index(rows, need, word)] > 0
         self.pending_need[at] = need
         self.pending_word[at] = word
+        prompted = Prompt(n, need, ticks, levels, m, word, p_word, known)
         if into is not None:
-            into[0][...], into[1][...] = levels, m
-        return Prompt(n, need, ticks, levels, m, word, p_word, known)
+            _write_into(into, prompted, ("levels", "motivation", *PROMPT_TYPES))
+        return prompted
 
     def _prompt_compiles(self, rows: np.ndarray) -> bool:
         """Whether every rule of ``prompt`` has a compiled row step for this set-up."""
@@ -202,17 +209,19 @@ class Robot:
         return (kernels.on(len(rows)) and self.study.motivation.noise == 0.0 and policy.name in ("epsilon_greedy", "greedy")
                 and policy.ties == "uniform" and self.values.q.shape[2] <= WIDE)
 
-    def _prompt_compiled(self, rows: np.ndarray, into: tuple[np.ndarray, np.ndarray] | None) -> Prompt:
+    def _prompt_compiled(self, rows: np.ndarray, into: dict[str, np.ndarray] | None) -> Prompt:
         from babblelab.session.kernels import prompt
 
         spec = self.study.motivation
         epsilon = self.policy.epsilon if self.policy.name == "epsilon_greedy" else 0.0
-        levels, m = into if into is not None else (np.empty((len(rows), len(self.decay))), np.empty((len(rows), len(self.decay))))
-        n, need, ticks, word, p_word, known = prompt(
+        out = into if into is not None else _outputs(len(rows), {"levels": len(self.decay), "motivation": len(self.decay)},
+                                                     PROMPT_TYPES)
+        n, need, word = prompt(
             rows, self.iteration, self.levels, self.clock, self.perceiver.stimulus(), self.decay, float(spec.threshold),
             int(spec.max_ticks), self.streams.keys("need_tie"), self.values.q, self.values.wins, float(epsilon),
-            self.streams.keys("policy"), self.pending_need, self.pending_word, levels, m)
-        return Prompt(n, need, ticks, levels, m, word, p_word, known)
+            self.streams.keys("policy"), self.pending_need, self.pending_word, out["levels"], out["motivation"],
+            out["iteration"], out["need"], out["ticks"], out["word"], out["p_word"], out["word_known"])
+        return Prompt(n, need, out["ticks"], out["levels"], out["motivation"], word, out["p_word"], out["word_known"])
 
     def _wait_for_need(self, at: np.ndarray | slice, rows: np.ndarray,
                        stimulus: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -224,10 +233,18 @@ class Robot:
                                                spec.max_ticks, self.seed, self.sessions[rows], self.clock[at])
         return ticks, levels, motivation.motivation(levels, stimulus)
 
-    def receive(self, rows: np.ndarray, objects: np.ndarray, views: Sequence[np.ndarray | None] | None = None) -> Reaction:
-        """The caregiver gave ``objects``: perceive, consume, learn, react, maybe end."""
+    def receive(self, rows: np.ndarray, objects: np.ndarray, views: Sequence[np.ndarray | None] | None = None,
+                into: dict[str, np.ndarray] | None = None) -> Reaction:
+        """The caregiver gave ``objects``: perceive, consume, learn, react, maybe end. When ``into`` is
+        given (the simulator's record of this trial), each field of ``REACTION_TYPES`` is written there too."""
         if kernels.on(len(rows)) and isinstance(self.perceiver, SymbolicPerceiver):
-            return self._receive_compiled(rows, objects)
+            return self._receive_compiled(rows, objects, into)
+        reaction = self._receive(rows, objects, views)
+        if into is not None:
+            _write_into(into, reaction, tuple(REACTION_TYPES))
+        return reaction
+
+    def _receive(self, rows: np.ndarray, objects: np.ndarray, views: Sequence[np.ndarray | None] | None) -> Reaction:
         at = self._select(rows)
         need, word = self.pending_need[at].copy(), self.pending_word[at].copy()  # a view when at is a slice
         satisfied = self.affordance[objects]
@@ -242,17 +259,21 @@ class Robot:
         self.end_reason[at] = reason
         return Reaction(n, reward, expression, satisfied, predicted, mar, reason)
 
-    def _receive_compiled(self, rows: np.ndarray, objects: np.ndarray) -> Reaction:
+    def _receive_compiled(self, rows: np.ndarray, objects: np.ndarray, into: dict[str, np.ndarray] | None) -> Reaction:
         from babblelab.session.kernels import receive
 
         policy, perceiver = self.policy, cast("SymbolicPerceiver", self.perceiver)
         table = _NO_TABLE if self.positive_expression is None else self.positive_expression
-        return Reaction(*receive(rows, objects, self.affordance, perceiver.affordance, self.reward_from_perception,
-                                 self.levels, float(self.study.motivation.satiation), self.pending_need,
-                                 self.pending_word, self.values.q, self.values.pulls, self.values.wins,
-                                 float(policy.alpha), float(policy.success), float(policy.failure), self.iteration,
-                                 self.fulfilled, self.reward_sums, self._end_rule_codes, table,
-                                 self.streams.keys("feedback"), len(feedback.POSITIVE), self.end_reason))
+        out = into if into is not None else _outputs(len(rows), {}, REACTION_TYPES)
+        n, reward, expression = receive(
+            rows, objects, self.affordance, perceiver.affordance, self.reward_from_perception, self.levels,
+            float(self.study.motivation.satiation), self.pending_need, self.pending_word, self.values.q,
+            self.values.pulls, self.values.wins, float(policy.alpha), float(policy.success), float(policy.failure),
+            self.iteration, self.fulfilled, self.reward_sums, self._end_rule_codes, table, self.streams.keys("feedback"),
+            len(feedback.POSITIVE), self.end_reason, out["reward"], out["expression"], out["satisfied_need"],
+            out["predicted_need"], out["mar"], out["end_reason"])
+        return Reaction(n, reward, expression, out["satisfied_need"], out["predicted_need"], out["mar"],
+                        out["end_reason"])
 
     @cached_property
     def _end_rule_codes(self) -> np.ndarray:
@@ -333,3 +354,15 @@ class Robot:
             "perception": self.perception,
             "policy": self.policy.name,
         }
+
+
+def _outputs(rows: int, tables: dict[str, int], fields: dict[str, Any]) -> dict[str, np.ndarray]:
+    """Fresh outputs for a compiled rule: a (rows, width) table per ``tables`` entry, a row per field."""
+    out = {name: np.empty((rows, width)) for name, width in tables.items()}
+    out.update((name, np.empty(rows, dtype=dtype)) for name, dtype in fields.items())
+    return out
+
+
+def _write_into(into: dict[str, np.ndarray], trial: Prompt | Reaction, names: Sequence[str]) -> None:
+    for name in names:
+        into[name][...] = getattr(trial, name)

@@ -29,14 +29,16 @@ CONVERGED, NEEDS_FULFILLED, MAX_ITERATIONS = 1, 2, 3
 
 @kernel
 def prompt(rows, iteration, levels, clock, stimulus, decay, threshold, max_ticks, tie_keys, q, wins, epsilon,
-           policy_keys, pending_need, pending_word, after, m):
+           policy_keys, pending_need, pending_word, after, m, iteration_out, need_out, ticks, word_out, p_word,
+           known):
     """Ticks pass, a need is expressed and a word babbled; updates the state of ``rows`` in place
-    and writes each row's levels and motivation into ``after`` and ``m`` (rows, needs).
+    and writes each row's levels and motivation into ``after`` and ``m`` (rows, needs), and its
+    iteration, need, ticks, word, p_word and word_known into the outputs of those names (in
+    whatever types they have: the simulator's record's).
 
-    Returns (iteration, need, ticks, word, p_word, word_known) per row."""
+    Returns (iteration, need, word) per row, as int64 for the caregiver."""
     count, needs = len(rows), levels.shape[1]
-    n_out, need, ticks = np.empty(count, np.int64), np.empty(count, np.int64), np.empty(count, np.int64)
-    word, p_word, known = np.empty(count, np.int64), np.empty(count), np.empty(count, np.bool_)
+    n_out, need, word = np.empty(count, np.int64), np.empty(count, np.int64), np.empty(count, np.int64)
     if count == levels.shape[0]:  # every session is in the step, rows 0, 1, … in order: no gather
         wait_columns(levels, stimulus, decay, threshold, max_ticks, ticks, after, m)
     else:
@@ -57,40 +59,43 @@ def prompt(rows, iteration, levels, clock, stimulus, decay, threshold, max_ticks
             best = tie_pick(m, i, best, tied, uniform_at(tie_keys, row, n))
         chosen, chance = epsilon_greedy_row(q, row, best, epsilon, uniform_at(policy_keys, row, n), p)
         n_out[i], need[i], word[i], p_word[i] = n, best, chosen, chance
+        iteration_out[i], need_out[i], word_out[i] = n, best, chosen
         known[i] = wins[row, best, chosen] > 0
         pending_need[row], pending_word[row] = best, chosen
-    return n_out, need, ticks, word, p_word, known
+    return n_out, need, word
 
 
 @kernel
 def receive(rows, objects, affordance, perceived, from_perception, levels, satiation, pending_need, pending_word,
             q, pulls, wins, alpha, success_reward, failure_reward, iteration, fulfilled, reward_sums, end_rule, positive_table,
-            feedback_keys, positives, end_reason):
+            feedback_keys, positives, end_reason, reward_out, expression_out, satisfied, predicted, mar, reason_out):
     """The object arrives: consume, perceive (symbolically: ``perceived`` is the perceiver's table of
-    the need each object satisfies), learn, react, maybe end; updates the state in place.
+    the need each object satisfies), learn, react, maybe end; updates the state in place and writes
+    each row's reward, expression, satisfied and predicted need, MAR and end reason into the
+    outputs of those names (in whatever types they have: the simulator's record's).
 
-    Returns (iteration, reward, expression, satisfied need, predicted need, MAR, end reason) per row."""
+    Returns (iteration, reward, expression) per row, as int64 for the caregiver."""
     count = len(rows)
-    satisfied, predicted = np.empty(count, np.int64), np.empty(count, np.int64)
     reward, expression, need = np.empty(count, np.int64), np.empty(count, np.int64), np.empty(count, np.int64)
-    n_out, mar, reason = np.empty(count, np.int64), np.empty(count), np.empty(count, np.int64)
+    n_out, reason = np.empty(count, np.int64), np.empty(count, np.int64)
     # Pass by pass over the rows (each row is its own session, so the order across rows is free):
     # a step called row by row with arrays and branches made numba count references every row.
     for i in range(count):
         row = rows[i]
         need[i], word = pending_need[row], pending_word[row]
-        satisfied[i] = affordance[objects[i]]
-        consume_row(levels, row, satisfied[i], satiation)
-        predicted[i] = perceived[objects[i]]
-        success = (predicted[i] if from_perception else satisfied[i]) == need[i]
+        satisfied_now, predicted_now = affordance[objects[i]], perceived[objects[i]]
+        consume_row(levels, row, satisfied_now, satiation)
+        success = (predicted_now if from_perception else satisfied_now) == need[i]
         reward[i] = 1 if success else -1
+        satisfied[i], predicted[i], reward_out[i] = satisfied_now, predicted_now, reward[i]
         update_row(q, pulls, wins, row, need[i], word, success, alpha, success_reward, failure_reward)
     settle_rows(rows, need, reward, iteration, fulfilled, reward_sums, pending_need, pending_word, end_rule, n_out, mar,
                 reason)
     expressions(reward, need, positive_table, feedback_keys, rows, n_out, positives, expression)
     for i in range(count):
         end_reason[rows[i]] = reason[i]
-    return n_out, reward, expression, satisfied, predicted, mar, reason
+        expression_out[i], reason_out[i] = expression[i], reason[i]
+    return n_out, reward, expression
 
 
 @kernel

@@ -16,7 +16,7 @@ import numpy as np
 
 from babblelab import kernels
 from babblelab.session import events as ev
-from babblelab.session.engine import END_REASONS, Robot
+from babblelab.session.engine import END_REASONS, PROMPT_TYPES, REACTION_TYPES, Robot
 from babblelab.session.events import Event
 from babblelab.session.metrics import session_metrics, summarize, word_paid_off
 from babblelab.session.session import view_seeds
@@ -108,14 +108,13 @@ def view_of(seed: int) -> dict | None:
     return None if seed < 0 else {"kind": "rendered", "seed": int(seed)}
 
 
-# Small integer types keep the record (T × S per field) cheap to write and to hold.
-_FIELD_TYPES = {"iteration": np.int32, "ticks": np.int32, "view_seed": np.int64, "p_word": np.float64,
-                "p_object": np.float64,
-                "mar": np.float64}
-
+# Small integer types keep the record (T × S per field) cheap to write and to hold; the robot's
+# fields are in the types its compiled rules write them in.
+_FIELD_TYPES = {**PROMPT_TYPES, "object": np.int8, "p_object": np.float64, **REACTION_TYPES, "view_seed": np.int64}
+_ROBOT_FIELDS = (*PROMPT_TYPES, *REACTION_TYPES)
 
 # What a field holds where no trial happened: NaN, 0 (reward, end reason) or -1.
-_FILLS = {name: np.nan if _FIELD_TYPES.get(name, np.int8) == np.float64 else 0 if name in ("reward", "end_reason") else -1
+_FILLS = {name: np.nan if _FIELD_TYPES[name] == np.float64 else 0 if name in ("reward", "end_reason") else -1
           for name in _TRIAL_FIELDS}
 
 
@@ -128,7 +127,7 @@ def _empty_trials(steps: int, n: int, with_views: bool) -> dict:
         if name == "view_seed" and not with_views:
             trials[name] = np.full((steps, n), -1, dtype=np.int8)  # no views: every entry says "none"
             continue
-        trials[name] = np.empty((steps, n), dtype=_FIELD_TYPES.get(name, np.int8))
+        trials[name] = np.empty((steps, n), dtype=_FIELD_TYPES[name])
     return trials
 
 
@@ -139,26 +138,35 @@ def _fill_the_rest(trials: dict, first: int, with_views: bool) -> None:
 
 
 def _record(trials, levels, motivation, t, rows, prompt, objects, p_object, reaction, seeds):
+    """Row ``t`` of the record once some sessions have ended: the values at ``rows``, the fill elsewhere."""
     write, write_by_need = _writers(len(rows), trials["reward"].shape[1])
-    for name in ("iteration", "need", "ticks", "word", "p_word", "word_known"):
+    for name in PROMPT_TYPES:
         write(trials[name], t, rows, getattr(prompt, name), _FILLS[name])
-    write(trials["object"], t, rows, objects, _FILLS["object"])
-    write(trials["p_object"], t, rows, p_object, _FILLS["p_object"])
-    for name in ("reward", "expression", "satisfied_need", "predicted_need", "mar", "end_reason"):
+    for name in REACTION_TYPES:
         write(trials[name], t, rows, getattr(reaction, name), _FILLS[name])
-    if seeds is not None:
-        write(trials["view_seed"], t, rows, seeds, _FILLS["view_seed"])
+    _record_caregiver(trials, t, rows, objects, p_object, seeds, write)
     if levels is not None:  # read only for trials that happened: no fill
         write_by_need(levels, t, rows, prompt.levels)
         write_by_need(motivation, t, rows, prompt.motivation)
 
 
-def _levels_row(levels, motivation, t: int, every_session: bool) -> tuple[np.ndarray, np.ndarray] | None:
-    """Row ``t`` of the recorded levels and motivation for the prompt to write into, while every
-    session runs (a copy of two (sessions, needs) tables a trial saved), else None."""
-    if levels is None or motivation is None or not every_session:
-        return None
-    return levels[t], motivation[t]
+def _record_caregiver(trials, t, rows, objects, p_object, seeds, write=None):
+    """The fields of row ``t`` the robot does not write: the caregiver's choice, and the views."""
+    write = write or _write_every_row
+    write(trials["object"], t, rows, objects, _FILLS["object"])
+    write(trials["p_object"], t, rows, p_object, _FILLS["p_object"])
+    if seeds is not None:
+        write(trials["view_seed"], t, rows, seeds, _FILLS["view_seed"])
+
+
+def _robot_row(trials, levels, motivation, t: int, needs: int) -> dict[str, np.ndarray]:
+    """Row ``t`` of the record, for the robot to write its fields into while every session runs
+    (a copy of each a trial saved). The levels and motivation go to scratch when not recorded."""
+    row = {name: trials[name][t] for name in _ROBOT_FIELDS}
+    sessions = trials["reward"].shape[1]
+    row["levels"] = levels[t] if levels is not None else np.empty((sessions, needs))
+    row["motivation"] = motivation[t] if motivation is not None else np.empty((sessions, needs))
+    return row
 
 
 def _writers(rows: int, sessions: int):
@@ -233,14 +241,16 @@ def run_trials(robot: Robot, caregiver, on_step=None, record_levels: bool = True
         if not len(active):
             _fill_the_rest(trials, t, robot.perceiver.needs_views)
             break
-        into = _levels_row(levels, motivation, t, len(active) == n)
+        into = _robot_row(trials, levels, motivation, t, needs) if len(active) == n else None
         prompt = robot.prompt(active, into)
         objects, p_object = caregiver.draw(active, prompt.iteration, prompt.word, prompt.need)
         views, seeds = _views(robot, active, prompt.iteration, objects)
-        reaction = robot.receive(active, objects, views)
+        reaction = robot.receive(active, objects, views, into)
         caregiver.observe(active, reaction.iteration, prompt.word, objects, reaction.reward, reaction.expression)
-        _record(trials, levels if into is None else None, motivation, t, active, prompt, objects, p_object, reaction,
-                seeds)
+        if into is None:
+            _record(trials, levels, motivation, t, active, prompt, objects, p_object, reaction, seeds)
+        else:
+            _record_caregiver(trials, t, active, objects, p_object, seeds)
         finished = reaction.end_reason > 0
         ended = int(np.count_nonzero(finished))
         if ended:  # else the same rows go on: no copy of them
