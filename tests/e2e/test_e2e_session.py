@@ -22,6 +22,7 @@ from e2e_support import (
     GODSPEED,
     LIKERT,
     SAM,
+    Audit,
     Participant,
     Server,
     Study,
@@ -148,6 +149,31 @@ def reload_keeps_drafts(participant: Participant) -> None:
     assert participant.page.locator("input[data-dimension=valence]:checked").get_attribute("value") == str(SAM["valence"])
 
 
+def audit_the_finish_screen(participant: Participant) -> None:
+    """The finish screen (no questions, one Finish button) shows when the server asks for a
+    questionnaire but the study names none; no real session is in that state, so its page is
+    audited on the server's real reply with the study's questionnaire flags cleared, and the
+    next reload goes back to the real flow."""
+    page = participant.page
+
+    def flags_cleared(route: Any) -> None:
+        response = route.fetch()
+        state = response.json()
+        state["study"]["questionnaires"] = dict.fromkeys(state["study"]["questionnaires"], False)
+        route.fulfill(response=response, json=state)
+
+    page.route("**/api/session", flags_cleared)
+    page.reload()
+    participant.wait_screen("finish")
+    assert page.locator("h1").inner_text() == participant.text["finish.heading"]
+    audit = Audit(participant)
+    audit.check("finish")
+    audit.assert_clean()
+    page.unroute("**/api/session", flags_cleared)
+    page.reload()
+    participant.wait_screen("sam")
+
+
 @pytest.mark.timeout(300)
 def test_godspeed_in_plain_words_by_keyboard(server: Server, context: Any, plain_study: Study) -> None:
     """A study with ``godspeed_wording = "plain"``: every Godspeed page shows the plain anchors of
@@ -170,7 +196,7 @@ def test_godspeed_in_plain_words_by_keyboard(server: Server, context: Any, plain
 
     participant, audit, replies, code = run_session(server.base, context, study.slug,
                                                     right_key(server.db_url, study.toml), godspeed=True,
-                                                    on_godspeed_page=plain_anchors_only)
+                                                    on_sam=audit_the_finish_screen, on_godspeed_page=plain_anchors_only)
     audit.assert_clean()
     assert [item for number in sorted(shown) for item in shown[number]] == [item.id for item in GODSPEED_ITEMS]
     assert_stored(read_session(server.db_url, participant.token()), replies, 1, code, godspeed=GODSPEED)
