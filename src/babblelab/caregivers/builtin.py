@@ -186,8 +186,9 @@ class ATPCaregiver(BatchCaregiver):
         # touches every trace every trial, costs one multiply per session instead. The
         # prospective tables keep the session axis last: each (outcome, object) entry is one
         # contiguous array over sessions, so the small sums over outcomes run column by column.
+        # E keeps a (session, word) pair's outcomes together: a trial reads one cache line of it per row.
         self.retrospective = np.zeros((n, self.n_words, self.n_objects))
-        self.expectancy = np.zeros((k, n * self.n_words))      # E[e] at (session, word) pairs
+        self.expectancy = np.zeros((n * self.n_words, k))      # E[w, e] at (session, word) pairs
         self.mediation = np.zeros((k, self.n_objects, n))      # M[e, o] per session
         self.scale_r = np.ones(n)
         self.scale_p = np.ones(n)
@@ -214,7 +215,7 @@ class ATPCaregiver(BatchCaregiver):
 
     def _cue(self, at, pairs) -> np.ndarray:
         """c in stored units (true c = stored × scale_p), (outcomes, rows): E[w] − |E[w]| · Ī."""
-        expectancy = np.take(self.expectancy, pairs, axis=1)  # several times faster than [:, pairs]
+        expectancy = np.take(self.expectancy, pairs, axis=0).T  # (outcomes, rows)
         per_word = row_sum(expectancy.T) / np.maximum(self.expecting[at], 1.0)
         return expectancy - per_word * self.identity_sum[:, at]
 
@@ -286,12 +287,11 @@ class ATPCaregiver(BatchCaregiver):
 
     def _learn_expectancy(self, at, pairs, expression, alpha):
         # E[w, e] += α (1(e shown) − E[w, e]) on a success; the common identity follows.
-        before = np.take(self.expectancy, pairs, axis=1)
+        before = np.take(self.expectancy, pairs, axis=0).T  # (outcomes, rows)
         unit = 1.0 / self.scale_p[at]  # a target of 1 in stored units
         target = np.where(expression == np.arange(1, len(POSITIVE) + 1)[:, None], unit, 0.0)
         after = before + alpha * (target - before)
-        for column, values in zip(self.expectancy, after):
-            column[pairs] = values
+        self.expectancy[pairs] = after.T
         old, was = _identity(before)
         new, now = _identity(after)
         self.identity_sum[:, at] += new - old
@@ -323,8 +323,8 @@ class ATPCaregiver(BatchCaregiver):
             self.scale_r[tiny] = 1.0
         if self.scale_p[at].min() < 1e-100:
             tiny = rows[self.scale_p[rows] < 1e-100]
-            by_session = self.expectancy.reshape(len(POSITIVE), len(self.sessions), self.n_words)
-            by_session[:, tiny] *= self.scale_p[tiny, None]
+            by_session = self.expectancy.reshape(len(self.sessions), self.n_words, len(POSITIVE))
+            by_session[tiny] *= self.scale_p[tiny, None, None]
             self.mediation[:, :, tiny] *= self.scale_p[tiny]
             self.scale_p[tiny] = 1.0
 

@@ -17,12 +17,12 @@ from babblelab.kernels import kernel, step
 def cue_at(expectancy, expecting, identity_sum, row, pair, out, i):
     """The cue in stored units, E[w] − |E[w]| · Ī, of session ``row`` hearing the word of ``pair``,
     into column ``i`` of ``out`` (outcomes, ·): ``ATPCaregiver._cue`` for one row."""
-    strength = expectancy[0, pair]
-    for e in range(1, expectancy.shape[0]):
-        strength += expectancy[e, pair]
+    strength = expectancy[pair, 0]
+    for e in range(1, expectancy.shape[1]):
+        strength += expectancy[pair, e]
     share = strength / max(expecting[row], 1.0)
-    for e in range(expectancy.shape[0]):
-        out[e, i] = expectancy[e, pair] - share * identity_sum[e, row]
+    for e in range(expectancy.shape[1]):
+        out[e, i] = expectancy[pair, e] - share * identity_sum[e, row]
 
 
 @kernel
@@ -98,9 +98,9 @@ def _forget(retrospective, expectancy, mediation, expecting, identity_sum, scale
         if scale_p[row] < 1e-100:
             cue_at(expectancy, expecting, identity_sum, row, row * words + word[i], cue, i)
             folded[i] = True
-            for e in range(expectancy.shape[0]):
+            for e in range(expectancy.shape[1]):
                 for pair in range(row * words, (row + 1) * words):
-                    expectancy[e, pair] *= scale_p[row]
+                    expectancy[pair, e] *= scale_p[row]
                 for o in range(mediation.shape[1]):
                     mediation[e, o, row] *= scale_p[row]
             scale_p[row] = 1.0
@@ -133,13 +133,13 @@ def _learn_prospective(mediation, cue, scale, i, row, given, alpha, c, error):
 
 @step
 def _learn_expectancy(expectancy, identity_sum, expecting, scale, row, pair, shown, alpha, before, after):
-    outcomes = expectancy.shape[0]
+    outcomes = expectancy.shape[1]
     unit = 1.0 / scale
     for e in range(outcomes):
-        before[e] = expectancy[e, pair]
+        before[e] = expectancy[pair, e]
         target = unit if shown == e + 1 else 0.0
         after[e] = before[e] + alpha * (target - before[e])
-        expectancy[e, pair] = after[e]
+        expectancy[pair, e] = after[e]
     was, old_strength = _strength(before)
     now, new_strength = _strength(after)
     for e in range(outcomes):
