@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+import time
+
 import pytest
 from sqlalchemy import text
 
@@ -65,11 +68,15 @@ def _sessions(url: str) -> int:
 def test_the_join_beyond_the_limit_gets_429_and_creates_nothing(db_url, tmp_path):
     create_study(db_url)
     with app_client(db_url, tmp_path / "audio", joins_per_minute=2) as client:  # TestClient's address is "testclient"
+        started = time.monotonic()
         assert [client.post("/api/studies/srv/join").status_code for _ in range(2)] == [200, 200]
         refused = client.post("/api/studies/srv/join")
+        elapsed = time.monotonic() - started
         assert refused.status_code == 429
         assert refused.json()["detail"].startswith("too many joins from this address")
-        assert int(refused.headers["retry-after"]) == 30
+        # One join comes back every 30 s, counted from the first: the wait is 30 s less the seconds
+        # the three requests took (a join starts a robot: on a loaded machine that may take seconds).
+        assert math.ceil(30 - elapsed) <= int(refused.headers["retry-after"]) <= 30
     assert _sessions(db_url) == 2
 
 
