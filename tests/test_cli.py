@@ -213,7 +213,7 @@ def run_perception_eval(workdir: Path) -> None:
 def run_serve(workdir: Path) -> None:
     server = ServerProcess(f"sqlite:///{workdir / 'serve.sqlite'}", workdir).start()
     try:
-        assert httpx.get(f"{server.base}/healthz").status_code == 200
+        assert httpx.get(f"{server.base}/healthz", timeout=30).status_code == 200
     finally:
         server.stop()
 

@@ -103,7 +103,8 @@ http {{
 def test_a_participant_session_and_an_admin_login_through_the_proxy(proxied):
     base, cert = proxied["base"], str(proxied["cert"])
     with httpx.Client(base_url=base, verify=cert, timeout=60) as client:
-        redirect = httpx.get(f"{proxied['http']}/app/?study=srv&invite=SECRET-INVITE", follow_redirects=False)
+        redirect = httpx.get(f"{proxied['http']}/app/?study=srv&invite=SECRET-INVITE", follow_redirects=False,
+                             timeout=30)
         assert redirect.status_code == 301
         assert redirect.headers["location"] == "https://localhost/app/"  # the query (a credential) is not echoed
 

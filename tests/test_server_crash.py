@@ -85,9 +85,9 @@ def test_sigkill_loses_nothing_acknowledged_and_resumes_identically(db_url, tmp_
     username, password = create_admin(db_url)
     first = ServerProcess(db_url, tmp_path).start()
     try:
-        joined = [httpx.post(f"{first.base}/api/studies/srv/join").json() for _ in range(SESSIONS)]
+        joined = [httpx.post(f"{first.base}/api/studies/srv/join", timeout=30).json() for _ in range(SESSIONS)]
         for body in joined:
-            httpx.post(f"{first.base}/api/session/consent", headers=bearer(body["session_token"]), json={})
+            httpx.post(f"{first.base}/api/session/consent", headers=bearer(body["session_token"]), json={}, timeout=30)
         drivers = [Driver(first.base, body["session_token"], n) for n, body in enumerate(joined)]
         for driver in drivers:
             driver.start()

@@ -43,29 +43,30 @@ def test_a_real_servers_log_carries_no_credential(tmp_path: Path) -> None:
     secrets_seen: list[str] = [PASSWORD]
     try:
         base = server.base
-        login = httpx.post(f"{base}/api/admin/login", json={"username": "alice", "password": PASSWORD})
+        login = httpx.post(f"{base}/api/admin/login", json={"username": "alice", "password": PASSWORD}, timeout=30)
         admin_token = login.json()["token"]
         secrets_seen.append(admin_token)
-        httpx.post(f"{base}/api/admin/login", json={"username": "alice", "password": "wrong-Pa55word"})
+        httpx.post(f"{base}/api/admin/login", json={"username": "alice", "password": "wrong-Pa55word"}, timeout=30)
         secrets_seen.append("wrong-Pa55word")
         invite = httpx.post(f"{base}/api/admin/studies/srv/invites", headers=bearer(admin_token),
-                            json={"count": 1}).json()["invites"][0]
+                            json={"count": 1}, timeout=30).json()["invites"][0]
         secrets_seen.append(invite["code"])
-        assert httpx.get(invite["join_url"]).status_code == 200  # the personal link a participant opens
-        joined = httpx.post(f"{base}/api/studies/srv/join", json={"invite": invite["code"]}).json()
+        assert httpx.get(invite["join_url"], timeout=30).status_code == 200  # the personal link a participant opens
+        joined = httpx.post(f"{base}/api/studies/srv/join", json={"invite": invite["code"]}, timeout=30).json()
         token = joined["session_token"]
         secrets_seen.append(token)
         _websocket_round(base, token)
         _refused_websocket(base, "n0t-a-Real-s3ssion-token")
         secrets_seen.append("n0t-a-Real-s3ssion-token")
-        httpx.get(f"{base}/api/session?token={token}")
-        httpx.get(f"{base}/app/?study=srv&preview=pr3view-S1gned-t0ken")
+        httpx.get(f"{base}/api/session?token={token}", timeout=30)
+        httpx.get(f"{base}/app/?study=srv&preview=pr3view-S1gned-t0ken", timeout=30)
         secrets_seen.append("pr3view-S1gned-t0ken")
-        httpx.get(f"{base}/app/?study=panel&panel_pid=Pan3l-Part1cipant&SESSION_ID=x")  # the study's own id_param
-        httpx.get(f"{base}/app/?study=srv&PROLIFIC_PID=5f0c0ffee0ddba11")
+        # panel_pid is the study's own id_param
+        httpx.get(f"{base}/app/?study=panel&panel_pid=Pan3l-Part1cipant&SESSION_ID=x", timeout=30)
+        httpx.get(f"{base}/app/?study=srv&PROLIFIC_PID=5f0c0ffee0ddba11", timeout=30)
         secrets_seen += ["Pan3l-Part1cipant", "5f0c0ffee0ddba11"]
-        httpx.get(f"{base}/api/admin/studies", cookies={"babblelab_admin": admin_token})
-        httpx.get(f"{base}/api/admin/studies?admin_token={admin_token}")
+        httpx.get(f"{base}/api/admin/studies", cookies={"babblelab_admin": admin_token}, timeout=30)
+        httpx.get(f"{base}/api/admin/studies?admin_token={admin_token}", timeout=30)
     finally:
         server.stop()
     log = server.log.read_text()

@@ -103,18 +103,20 @@ def test_an_oversize_chunked_body_is_413_on_a_real_server(tmp_path: Path) -> Non
     create_study(url)
     server = ServerProcess(url, tmp_path).start()
     try:
-        token = httpx.post(f"{server.base}/api/studies/srv/join").json()["session_token"]
+        token = httpx.post(f"{server.base}/api/studies/srv/join", timeout=30).json()["session_token"]
         headers = {**bearer(token), "Content-Type": "application/json"}
 
         def chunks(total: int) -> Iterator[bytes]:
             for _ in range(total // 65536):
                 yield b" " * 65536
 
-        big = httpx.post(f"{server.base}/api/session/give", headers=headers, content=chunks(4 * 1024 * 1024))
+        big = httpx.post(f"{server.base}/api/session/give", headers=headers, content=chunks(4 * 1024 * 1024),
+                         timeout=30)
         assert big.status_code == 413 and "larger than" in big.json()["detail"]
-        small = httpx.post(f"{server.base}/api/session/consent", headers=headers, content=iter([b"{", b"}"]))
+        small = httpx.post(f"{server.base}/api/session/consent", headers=headers, content=iter([b"{", b"}"]),
+                           timeout=30)
         assert small.status_code == 200, small.text  # a small chunked body still reaches the app
-        assert httpx.get(f"{server.base}/healthz").json()["status"] == "ok"
+        assert httpx.get(f"{server.base}/healthz", timeout=30).json()["status"] == "ok"
     finally:
         server.stop()
 

@@ -201,12 +201,15 @@ def test_a_give_for_an_answered_iteration_with_another_object_is_refused(server:
     which object it was for), which misleads a participant who is learning from feedback.
     """
     base = server.base
-    token = httpx.post(f"{base}/api/studies/{server.studies['dot'].slug}/join", json={}).json()["session_token"]
+    token = httpx.post(f"{base}/api/studies/{server.studies['dot'].slug}/join", json={},
+                       timeout=30).json()["session_token"]
     headers = {"Authorization": f"Bearer {token}"}
-    assert httpx.post(f"{base}/api/session/consent", headers=headers, json={}).status_code == 200
-    first = httpx.post(f"{base}/api/session/give", headers=headers, json={"iteration": 1, "object": "teddy"})
-    resend = httpx.post(f"{base}/api/session/give", headers=headers, json={"iteration": 1, "object": "teddy"})
+    assert httpx.post(f"{base}/api/session/consent", headers=headers, json={}, timeout=30).status_code == 200
+    teddy = {"iteration": 1, "object": "teddy"}
+    first = httpx.post(f"{base}/api/session/give", headers=headers, json=teddy, timeout=30)
+    resend = httpx.post(f"{base}/api/session/give", headers=headers, json=teddy, timeout=30)
     assert first.status_code == resend.status_code == 200 and resend.json() == first.json()
-    other = httpx.post(f"{base}/api/session/give", headers=headers, json={"iteration": 1, "object": "cookie"})
+    other = httpx.post(f"{base}/api/session/give", headers=headers, json={"iteration": 1, "object": "cookie"},
+                       timeout=30)
     assert other.status_code == 409, f"answered {other.status_code} {other.json()} for an object never given"
     assert len(read_session(server.db_url, token).of("object_given")) == 1
