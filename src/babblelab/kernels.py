@@ -137,3 +137,45 @@ def step(function: Callable[..., Any]) -> Kernel:
     """A piece of a kernel, inlined into the kernels that call it: a call that passes arrays
     costs reference counting per array, more than a few arithmetic operations of a row."""
     return Kernel(function, inline=True)
+
+
+class _Intrinsic(Kernel):
+    """A piece of machine code numba has no Python for, built on first use like a kernel."""
+
+    def __init__(self, build: Callable[[], Any], name: str, doc: str):
+        super().__init__(build)
+        self.__name__, self.__doc__ = name, doc
+
+    def compiled(self) -> Callable[..., Any]:
+        if self._compiled is None:
+            _numba()
+            self._compiled = self.function()
+        return self._compiled
+
+
+def _build_prefetch() -> Any:
+    from llvmlite import ir
+    from numba.core import cgutils, types
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def prefetch(typingctx: Any, array: Any, index: Any) -> Any:
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            table = context.make_array(signature.args[0])(context, builder, args[0])
+            offset = builder.mul(context.cast(builder, args[1], signature.args[1], types.intp), table.itemsize)
+            address = builder.inttoptr(builder.add(builder.ptrtoint(table.data, ir.IntType(64)), offset),
+                                       ir.PointerType())
+            i32 = ir.IntType(32)
+            hint = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), [ir.PointerType(), i32, i32, i32]),
+                                                  "llvm.prefetch.p0")
+            builder.call(hint, [address, ir.Constant(i32, 0), ir.Constant(i32, 3), ir.Constant(i32, 1)])  # read, keep, data
+            return context.get_dummy_value()
+
+        return types.none(array, index), codegen
+
+    return prefetch
+
+
+# Inside a kernel: ``prefetch(table, k)`` asks the CPU to bring in the cache line of element k of
+# the C-ordered ``table`` (flat) while other rows are worked on: a hint, nothing is read, nothing can fail.
+prefetch = _Intrinsic(_build_prefetch, "prefetch", "a read prefetch of the cache line of table's flat element k")

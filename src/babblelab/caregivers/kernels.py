@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from babblelab.kernels import kernel, step
+from babblelab.kernels import kernel, prefetch, step
+
+AHEAD = 16  # rows between a prefetch and the row that reads it
 
 
 @step
@@ -35,6 +37,10 @@ def shifted_choice_values(retrospective, scale_r, scale_p, mediation, expectancy
     words = retrospective.shape[0] // len(scale_r)
     z, cue = np.empty((len(rows), objects)), np.empty((outcomes, 1))
     for i in range(len(rows)):
+        if i + AHEAD < len(rows):  # the traces a later row reads, asked for now
+            ahead = rows[i + AHEAD] * words + word[i + AHEAD]
+            prefetch(retrospective, ahead * retrospective.shape[1])
+            prefetch(expectancy, ahead * expectancy.shape[1])
         row = rows[i]
         pair = row * words + word[i]
         cue_at(expectancy, expecting, identity_sum, row, pair, cue, 0)
@@ -65,6 +71,10 @@ def learn(retrospective, expectancy, mediation, identity_sum, expecting, scale_r
     _forget(retrospective, expectancy, mediation, expecting, identity_sum, scale_r, scale_p, forgetting,
             prospective_forgetting, rows, word, cue, folded)
     for i in range(len(rows)):
+        if i + AHEAD < len(rows):  # the traces a later row learns, asked for now
+            ahead = rows[i + AHEAD] * words + word[i + AHEAD]
+            prefetch(retrospective, ahead * retrospective.shape[1])
+            prefetch(expectancy, ahead * expectancy.shape[1])
         row = rows[i]
         pair = row * words + word[i]
         _learn_retrospective(retrospective, scale_r[row], pair, objects[i], reward[i], alpha[row])

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from babblelab.kernels import kernel, step
+from babblelab.kernels import kernel, prefetch, step
 from babblelab.mind.kernels import (
     consume_row,
     epsilon_greedy_row,
@@ -25,6 +25,7 @@ from babblelab.mind.kernels import (
 
 # The end rules and the reasons they give share their codes: ``engine.END_REASONS.index(rule)``.
 CONVERGED, NEEDS_FULFILLED, MAX_ITERATIONS = 1, 2, 3
+AHEAD = 16  # rows between a prefetch and the row that reads it
 
 
 @kernel
@@ -81,6 +82,12 @@ def receive(rows, objects, affordance, perceived, from_perception, levels, satia
     # Pass by pass over the rows (each row is its own session, so the order across rows is free):
     # a step called row by row with arrays and branches made numba count references every row.
     for i in range(count):
+        if i + AHEAD < count:  # the word values a later row learns, asked for now
+            later = rows[i + AHEAD]
+            ahead = (later * q.shape[1] + pending_need[later]) * q.shape[2] + pending_word[later]
+            prefetch(q, ahead)
+            prefetch(pulls, ahead)
+            prefetch(wins, ahead)
         row = rows[i]
         need[i], word = pending_need[row], pending_word[row]
         satisfied_now, predicted_now = affordance[objects[i]], perceived[objects[i]]
