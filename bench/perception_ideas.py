@@ -3,12 +3,13 @@
 Not a test; prints one JSON object: per idea and image set, accuracy after 10 views per object,
 mean over 5 seeds with a 95 % t-interval (each seed: its own visual development, robot and split).
 
-The ideas (keypoint scale and choice, SIFT settings, soft spatial weights, unit weights, soft
-assignment, a larger map, replayed Widrow–Hoff passes) are not options of the pipeline: this
-script re-counts the codebook histogram of the real pipeline's parts (OpenCV SIFT, ``train_som``,
-``best_matching_units``, ``adapt_online``, ``widrow_hoff``, the seeded split) with each change.
-Every row but the fovea's starts from the earlier defaults (``sift.fovea`` 0, the default when
-these were measured). The rows of the earlier and the new defaults are checked against
+The ideas (keypoint scale, choice and density (a dense grid of SIFT descriptors), SIFT settings,
+spatial layouts, unit weights, soft assignment, larger maps, changed development views,
+replayed Widrow–Hoff passes) are not options of the pipeline: this script re-counts the codebook
+histogram of the real pipeline's parts (OpenCV SIFT, ``train_som``, ``best_matching_units``,
+``adapt_online``, ``widrow_hoff``, the seeded split) with each change. Every row starts from the
+earlier defaults (``EARLIER_DEFAULTS``: today's defaults with ``sift.fovea`` 0) and says which
+changes it makes. The rows of the earlier and the current defaults are checked against
 ``evaluate`` itself (seed 0, committed shaded folder): a mismatch stops the run.
 
 No figure here is measured on the committed held-out folders. The sets are validation sets made
@@ -19,17 +20,24 @@ in memory by the same scripts at indices the folders do not hold:
   - drawn: ``tests/data/photos/make_photos.py`` views 20–39 (the folder has 0–19);
   - rendered, cluttered: the project's generators, pools from seeds 1000–1004.
 
-Usage:  nice -n 10 .venv/bin/python bench/perception_ideas.py [--only fovea ...]   (all: ≈8 min CPU)
+``--timing`` instead times, per shaded validation view on one core, the pipeline's SIFT
+(detection and description of the foveated frame) and what each dense grid adds to it.
+
+Usage:  nice -n 10 .venv/bin/python bench/perception_ideas.py [--only fovea ...] [--timing]
+        (all ideas: ≈25 min CPU)
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import functools
 import io
 import json
 import os
 import sys
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -43,10 +51,10 @@ from scipy import stats
 from babblelab.images.folder import load_folder
 from babblelab.images.render import OBJECT_IDS
 from babblelab.mind.perception.evaluate import evaluate, rendered_dataset, split_train_test
-from babblelab.mind.perception.features import foveated, to_gray
+from babblelab.mind.perception.features import foveated, normalise_descriptors, to_gray
 from babblelab.mind.perception.perceptron import initial_weights, widrow_hoff
-from babblelab.mind.perception.sift import PerceptionParams, _development_views, derive_seed
-from babblelab.mind.perception.som import SomParams, adapt_online, best_matching_units, train_som
+from babblelab.mind.perception.sift import _DEVELOPMENT, _WEIGHTS, PerceptionParams, _development_views, derive_seed
+from babblelab.mind.perception.som import adapt_online, best_matching_units, train_som
 
 DATA = Path(__file__).resolve().parent.parent / "tests" / "data"
 SEEDS = 5
@@ -60,17 +68,23 @@ MIRRORED_BINS = np.arange(128).reshape(4, 4, 8)[::-1][:, :, (-np.arange(8)) % 8]
 EARLIER_DEFAULTS = PerceptionParams.from_mapping({"sift.fovea": 0.0})
 
 
+SIFT, SOM = EARLIER_DEFAULTS.sift, EARLIER_DEFAULTS.som
+LEARNING_RATE = EARLIER_DEFAULTS.learning_rate
+
+
 @dataclass(frozen=True)
 class Idea:
-    """One change from the defaults (the defaults: every field as given here)."""
+    """One change from the earlier defaults (every field's default is the pipeline's own setting
+    in ``EARLIER_DEFAULTS``, so a changed default of the pipeline moves these rows with it)."""
 
-    work_size: int = 192
-    octave_layers: int = 3
-    edge_threshold: float = 10.0
-    sigma: float = 1.6
-    detected: int = 150
+    work_size: int = SIFT.work_size
+    octave_layers: int = SIFT.octave_layers
+    edge_threshold: float = SIFT.edge_threshold
+    contrast_threshold: float = SIFT.contrast_threshold
+    sigma: float = 1.6  # OpenCV's, which the pipeline does not change
+    detected: int = SIFT.max_keypoints
     """Keypoints SIFT keeps (by response); 0: all, and ``choose`` picks ``kept`` of them."""
-    kept: int = 150
+    kept: int = SIFT.max_keypoints
     choose: str = "response"  # response | size | centre (response × Gaussian of distance from the centre)
     choose_sigma: float = 0.25
     min_size: float = 0.0
@@ -79,22 +93,48 @@ class Idea:
     """Each keypoint votes with weight size ** this (0: one vote each, the paper's count)."""
     whole_sigma: float = 0.0
     centre_sigma: float = 0.0
-    """Above 0: the centre histogram counts keypoints with a Gaussian weight instead of the 0.3 disc."""
+    """Above 0: the centre histogram counts keypoints with a Gaussian weight instead of the disc."""
+    inner_radius: float = 0.0
+    """Above 0: a third histogram, of the keypoints within this fraction of the frame from its centre."""
+    centre_quadrants: bool = False
+    """Four more histograms, one per quadrant of the centre disc."""
     unit_weights: str = "none"  # none | spread (1/√std over development) | centreness
     soft: int = 0
     """Above 0: each keypoint's vote is shared among its nearest ``soft`` units."""
-    som_side: int = 8
+    som_side: int = SOM.rows
     passes: int = 1
     """Widrow–Hoff passes over the views seen (1: each view learnt once, as in a session)."""
     mirrored: bool = False
     """Each view seen is learnt a second time as its mirror image (descriptors permuted, x → 1 − x)."""
-    fovea: float = 0.0
-    """``sift.fovea`` of the pipeline (0: off, as in the defaults these ideas started from)."""
+    fovea: float = SIFT.fovea
+    """``sift.fovea`` of the pipeline (0 in the earlier defaults these ideas started from)."""
+    dense: int = 0
+    """Above 0: SIFT also describes a ``dense`` × ``dense`` grid of upright keypoints over the
+    frame's middle ``dense_span``, at ``dense_scales`` diameters from ``dense_size`` pixels up."""
+    dense_span: float = 0.6
+    dense_size: float = 8.0
+    dense_scales: int = 1
+    dense_alone: bool = False
+    """The grid's descriptors only, no detected keypoints."""
+    dense_kept: float = 1.0
+    """The share of the grid's points kept, those with the most gradient around them (a flat
+    patch's descriptor is its noise, normalised to unit length like any other)."""
+    dense_cell: bool = False
+    """The grid's descriptors get their own histogram, after the detected keypoints' two."""
+    augment: str = "none"
+    """Development views changed before SIFT: ``none``; ``replaced`` (each view turned, scaled,
+    blurred, noised and relit at random); ``added`` (the changed copies beside the originals)."""
     oracle: bool = False
+
+    def __post_init__(self) -> None:
+        if SOM.rows != SOM.cols or SOM.layout != "centre" or not SIFT.root_sift or EARLIER_DEFAULTS.colour_bins:
+            raise SystemExit("the ideas re-count RootSIFT on a square map's centre layout, without colour")
 
     @property
     def sift_key(self) -> tuple:
-        return (self.work_size, self.octave_layers, self.edge_threshold, self.sigma, self.detected, self.fovea)
+        return (self.work_size, self.octave_layers, self.edge_threshold, self.contrast_threshold, self.sigma,
+                self.detected, self.fovea,
+                self.dense, self.dense_span, self.dense_size, self.dense_scales, self.dense_alone)
 
 
 IDEAS: dict[str, tuple[Idea, tuple[str, ...]]] = {
@@ -128,33 +168,132 @@ IDEAS: dict[str, tuple[Idea, tuple[str, ...]]] = {
     "fovea 0.3 + 75 keypoints + SOM 12×12": (Idea(fovea=0.3, detected=75, kept=75, som_side=12), SETS),
     "fovea 0.3 + octave layers 5": (Idea(fovea=0.3, octave_layers=5), SETS[:3]),
     "fovea 0.3 + 3 Widrow–Hoff passes": (Idea(fovea=0.3, passes=3), SETS[:3]),
+    "fovea 0.3 + dense grid 8×8, 8 px": (Idea(fovea=0.3, dense=8), SETS),
+    "fovea 0.3 + dense grid 8×8, 8 and 16 px": (Idea(fovea=0.3, dense=8, dense_scales=2), SETS),
+    "fovea 0.3 + dense grid 10×10, 8 and 16 px": (Idea(fovea=0.3, dense=10, dense_scales=2), SETS),
+    "fovea 0.3 + dense grid 8×8, 8, 16 and 32 px": (Idea(fovea=0.3, dense=8, dense_scales=3), SETS),
+    "fovea 0.3 + dense grid 8×8, 16 px": (Idea(fovea=0.3, dense=8, dense_size=16.0), SETS),
+    "fovea 0.3 + dense grid 8×8 over 0.8, 8 and 16 px": (Idea(fovea=0.3, dense=8, dense_span=0.8, dense_scales=2), SETS),
+    "fovea 0.3 + dense grid 10×10 alone, 8 and 16 px": (Idea(fovea=0.3, dense=10, dense_scales=2, dense_alone=True), SETS),
+    "fovea 0.3 + dense grid 12×12 alone, 8, 16 and 32 px": (Idea(fovea=0.3, dense=12, dense_scales=3, dense_alone=True), SETS),
+    "fovea 0.3 + 75 keypoints + dense grid 8×8, 8 and 16 px": (Idea(fovea=0.3, detected=75, kept=75, dense=8, dense_scales=2), SETS),
+    "fovea 0.3 + dense grid 8×8, 8 and 16 px + SOM 12×12": (Idea(fovea=0.3, dense=8, dense_scales=2, som_side=12), SETS),
+    "fovea 0.3 + dense grid 8×8, 8 px, own histogram": (Idea(fovea=0.3, dense=8, dense_cell=True), SETS),
+    "fovea 0.3 + dense grid 8×8, 8 and 16 px, own histogram": (Idea(fovea=0.3, dense=8, dense_scales=2, dense_cell=True), SETS),
+    "fovea 0.3 + dense grid 10×10, 8 px, half with the most gradient": (Idea(fovea=0.3, dense=10, dense_kept=0.5), SETS),
+    "fovea 0.3 + dense grid 10×10, 8 and 16 px, half with the most gradient, own histogram": (
+        Idea(fovea=0.3, dense=10, dense_scales=2, dense_kept=0.5, dense_cell=True), SETS),
+    "fovea 0.3 + development views changed": (Idea(fovea=0.3, augment="replaced"), SETS),
+    "fovea 0.3 + development views and changed copies": (Idea(fovea=0.3, augment="added"), SETS),
+    "fovea 0.3 + contrast threshold 0.01": (Idea(fovea=0.3, contrast_threshold=0.01), SETS),
+    "fovea 0.3 + contrast threshold 0.005": (Idea(fovea=0.3, contrast_threshold=0.005), SETS),
+    "fovea 0.3 + contrast threshold 0.01 + 300 keypoints": (
+        Idea(fovea=0.3, contrast_threshold=0.01, detected=300, kept=300), SETS),
+    "fovea 0.3 + 10 Widrow–Hoff passes": (Idea(fovea=0.3, passes=10), SETS),
+    "fovea 0.3 + a third histogram within 0.15 of the centre": (Idea(fovea=0.3, inner_radius=0.15), SETS),
+    "fovea 0.3 + the centre disc's 4 quadrants": (Idea(fovea=0.3, centre_quadrants=True), SETS),
+    "fovea 0.3 + 75 keypoints + SOM 16×16 + learn mirrored": (
+        Idea(fovea=0.3, detected=75, kept=75, som_side=16, mirrored=True), SETS),
+    "fovea 0.3 + 75 keypoints + SOM 16×16 + learn mirrored + a third histogram within 0.15": (
+        Idea(fovea=0.3, detected=75, kept=75, som_side=16, mirrored=True, inner_radius=0.15), SETS),
+    "fovea 0.3 + 75 keypoints + SOM 16×16 + learn mirrored + dense grid 8×8, 8 px, own histogram": (
+        Idea(fovea=0.3, detected=75, kept=75, som_side=16, mirrored=True, dense=8, dense_cell=True), SETS),
+    "fovea 0.3 + SOM 16×16 + a third histogram within 0.15": (Idea(fovea=0.3, som_side=16, inner_radius=0.15), SETS),
+    "fovea 0.3 + 75 keypoints + SOM 16×16 + octave layers 5 + learn mirrored + a third histogram within 0.15 + 3 passes": (
+        Idea(fovea=0.3, detected=75, kept=75, som_side=16, octave_layers=5, mirrored=True, inner_radius=0.15,
+             passes=3), SETS),
+    "fovea 0.3 + 75 keypoints + SOM 12×12 + learn mirrored + a third histogram within 0.15": (
+        Idea(fovea=0.3, detected=75, kept=75, som_side=12, mirrored=True, inner_radius=0.15), SETS),
+    "fovea 0.3 + 50 keypoints + SOM 16×16 + learn mirrored + a third histogram within 0.15": (
+        Idea(fovea=0.3, detected=50, kept=50, som_side=16, mirrored=True, inner_radius=0.15), SETS),
+    "fovea 0.3 + 75 keypoints + SOM 20×20 + learn mirrored + a third histogram within 0.15": (
+        Idea(fovea=0.3, detected=75, kept=75, som_side=20, mirrored=True, inner_radius=0.15), SETS),
     "oracle: keypoints on the object only": (Idea(detected=0, oracle=True), ("shaded",)),
     "oracle + SOM 16×16": (Idea(detected=0, oracle=True, som_side=16), ("shaded",)),
+    "oracle + dense grid 8×8, 8 and 16 px": (Idea(detected=0, oracle=True, dense=8, dense_scales=2), ("shaded",)),
+    "oracle + dense grid 8×8, 8 and 16 px, own histogram": (
+        Idea(detected=0, oracle=True, dense=8, dense_scales=2, dense_cell=True), ("shaded",)),
+    "oracle + 10 Widrow–Hoff passes": (Idea(detected=0, oracle=True, passes=10), ("shaded",)),
 }
 
 
 def keypoints(image: np.ndarray, idea: Idea) -> Keypoints:
-    """RootSIFT descriptors, positions, sizes (fractions of the frame) and responses, strongest first."""
+    """RootSIFT descriptors, positions, sizes (fractions of the frame) and responses, strongest
+    first; and the dense grid's descriptors and positions (``grid_desc``, ``grid_pos``)."""
     gray = to_gray(image, idea.work_size)
     if idea.fovea:
         gray = foveated(gray, idea.fovea)
     detector = cv2.SIFT_create(nfeatures=idea.detected, nOctaveLayers=idea.octave_layers,  # type: ignore[attr-defined]
-                               contrastThreshold=0.02, edgeThreshold=idea.edge_threshold, sigma=idea.sigma)
-    found, described = detector.detectAndCompute(gray, None)
+                               contrastThreshold=idea.contrast_threshold, edgeThreshold=idea.edge_threshold,
+                               sigma=idea.sigma)
+    frame = np.array([gray.shape[1], gray.shape[0]], float)
+    grid: Keypoints = {"grid_desc": np.zeros((0, 128), np.float32), "grid_pos": np.zeros((0, 2)),
+                       "grid_energy": np.zeros(0)}
+    if idea.dense:
+        grid = dict(zip(("grid_desc", "grid_pos", "grid_energy"), grid_descriptors(gray, idea)))
+    found, described = detector.detectAndCompute(gray, None) if not idea.dense_alone else ((), None)
     if described is None or not found:
         return {"desc": np.zeros((0, 128), np.float32), "pos": np.zeros((0, 2)), "size": np.zeros(0),
-                "resp": np.zeros(0)}
+                "resp": np.zeros(0), **grid}
     order = np.argsort([-k.response for k in found], kind="stable")
-    desc = described[order].astype(np.float32)
-    frame = np.array([gray.shape[1], gray.shape[0]], float)
-    return {"desc": np.sqrt(desc / np.maximum(desc.sum(axis=1, keepdims=True), 1e-12)),
+    return {"desc": normalise_descriptors(described[order], root_sift=True),
             "pos": np.array([found[i].pt for i in order]) / frame,
             "size": np.array([found[i].size for i in order]) / frame.max(),
-            "resp": np.array([found[i].response for i in order])}
+            "resp": np.array([found[i].response for i in order]), **grid}
 
 
-def chosen(found: Keypoints, idea: Idea) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(descriptors, positions, vote weights) of the keypoints the idea keeps."""
+def dense_keypoints(shape: tuple[int, ...], grid: int, span: float, size: float, scales: int,
+                    octave_layers: int) -> tuple[cv2.KeyPoint, ...]:
+    """A ``grid`` × ``grid`` lattice of upright keypoints over the middle ``span`` of a frame of
+    ``shape``, at ``scales`` diameters ``size``, 2·``size``, … (pixels of the frame).
+
+    Each keypoint names the pyramid octave and layer whose blur matches its size, as SIFT's own
+    keypoints do: SIFT then describes it on a frame 2^octave times smaller, so a large keypoint
+    costs no more than a small one (at octave 0 a 16-pixel keypoint reads ≈ 30 000 pixels)."""
+    rows, cols = shape[:2]
+    steps = np.linspace(0.5 - span / 2, 0.5 + span / 2, grid) if grid > 1 else np.array([0.5])
+    points = []
+    for scale in range(scales):
+        diameter = size * 2.0**scale
+        octave, layer = octave_and_layer(diameter, octave_layers)
+        for y in steps * rows:
+            for x in steps * cols:
+                keypoint = cv2.KeyPoint(float(x), float(y), float(diameter))
+                keypoint.octave = (octave & 255) | (layer << 8)
+                points.append(keypoint)
+    return tuple(points)
+
+
+def octave_and_layer(diameter: float, octave_layers: int) -> tuple[int, int]:
+    """Where SIFT's pyramid blurs as much as a keypoint of this diameter: SIFT's keypoints have
+    diameter 2 · 1.6 · 2^(octave + layer / layers) pixels of the frame."""
+    level = max(0.0, float(np.log2(diameter / 3.2)))
+    octave = int(np.floor(level))
+    layer = int(round((level - octave) * octave_layers))
+    return (octave + 1, 0) if layer == octave_layers else (octave, layer)
+
+
+def gradient_energy(gray: np.ndarray, placed: Sequence[cv2.KeyPoint]) -> np.ndarray:
+    """Mean gradient magnitude over a box of each keypoint's diameter around it."""
+    pixels = gray.astype(np.float32)
+    magnitude = np.abs(cv2.Sobel(pixels, cv2.CV_32F, 1, 0)) + np.abs(cv2.Sobel(pixels, cv2.CV_32F, 0, 1))
+    energy = np.zeros(len(placed))
+    for diameter in sorted({k.size for k in placed}):
+        side = max(3, int(round(diameter)) | 1)
+        mean = cv2.blur(magnitude, (side, side))
+        for i, k in enumerate(placed):
+            if k.size == diameter:
+                x, y = min(int(k.pt[0]), gray.shape[1] - 1), min(int(k.pt[1]), gray.shape[0] - 1)
+                energy[i] = mean[y, x]
+    return energy
+
+
+Seen = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""(descriptors, positions, vote weights, whether each is a grid point)"""
+
+
+def chosen(found: Keypoints, idea: Idea) -> Seen:
+    """The keypoints the idea keeps, then the grid's."""
     keep = np.flatnonzero(found["size"] >= idea.min_size)
     if idea.choose == "size":
         keep = keep[np.argsort(-found["size"][keep], kind="stable")]
@@ -163,12 +302,17 @@ def chosen(found: Keypoints, idea: Idea) -> tuple[np.ndarray, np.ndarray, np.nda
         keep = keep[np.argsort(-found["resp"][keep] * near, kind="stable")]
     keep = keep[: idea.kept]
     votes = (found["size"][keep] / 0.02) ** idea.size_vote
-    return found["desc"][keep], found["pos"][keep], votes
+    grid = np.argsort(-found["grid_energy"], kind="stable")[: int(round(idea.dense_kept * len(found["grid_energy"])))]
+    grid.sort()
+    return (np.vstack([found["desc"][keep], found["grid_desc"][grid]]),
+            np.vstack([found["pos"][keep], found["grid_pos"][grid]]),
+            np.r_[votes, np.ones(len(grid))], np.r_[np.zeros(len(keep), bool), np.ones(len(grid), bool)])
 
 
-def histogram(codebook: np.ndarray, seen: tuple[np.ndarray, np.ndarray, np.ndarray], idea: Idea) -> np.ndarray:
-    """The centre layout's two histograms (whole frame, centre), each vote weighted as the idea says."""
-    descriptors, positions, votes = seen
+def histogram(codebook: np.ndarray, seen: Seen, idea: Idea) -> np.ndarray:
+    """The centre layout's two histograms (whole frame, centre), each vote weighted as the idea
+    says; with ``dense_cell`` the grid's own histogram follows them."""
+    descriptors, positions, votes, on_grid = seen
     if idea.soft:
         distances = np.einsum("kd,kd->k", codebook, codebook)[None] - 2 * np.einsum("nd,kd->nk", descriptors, codebook)
         units = np.argsort(distances, axis=1)[:, : idea.soft]
@@ -180,11 +324,18 @@ def histogram(codebook: np.ndarray, seen: tuple[np.ndarray, np.ndarray, np.ndarr
     squared = ((positions - 0.5) ** 2).sum(axis=1)
     whole = np.exp(-squared / (2 * idea.whole_sigma**2)) if idea.whole_sigma else np.ones(len(squared))
     centre = (np.exp(-squared / (2 * idea.centre_sigma**2)) if idea.centre_sigma
-              else (squared < 0.3**2).astype(float))
+              else (squared < SOM.centre_radius**2).astype(float))
     cells = []
-    for weight in (whole * votes, centre * votes):
+    weights: tuple[np.ndarray, ...] = ((whole * votes * ~on_grid, centre * votes * ~on_grid, votes * on_grid)
+                                       if idea.dense_cell else (whole * votes, centre * votes))
+    if idea.inner_radius:
+        weights += (votes * (squared < idea.inner_radius**2),)
+    if idea.centre_quadrants:
+        quadrant = (positions[:, 1] >= 0.5) * 2 + (positions[:, 0] >= 0.5)
+        weights += tuple(centre * votes * (quadrant == q) for q in range(4))
+    for weight in weights:
         counts = np.bincount(units.ravel(), weights=(weight[:, None] * shares).ravel(), minlength=len(codebook))
-        cells.append((counts / max(weight.sum(), 1e-12)) ** 0.5)
+        cells.append((counts / max(weight.sum(), 1e-12)) ** SOM.power)
     return np.concatenate(cells)
 
 
@@ -193,7 +344,7 @@ def features(histogram_: np.ndarray, development: tuple[np.ndarray, np.ndarray, 
     _, baseline, weights = development
     relative = (histogram_ - baseline) * weights
     length = np.linalg.norm(relative)
-    return np.r_[relative / length if length > 0 else relative, 0.3]
+    return np.r_[relative / length if length > 0 else relative, SOM.bias]
 
 
 class Bench:
@@ -212,12 +363,17 @@ class Bench:
         """Codebook, habitual histogram and unit weights after the robot's development (as the
         pipeline's, with the idea's keypoints)."""
         key = (seed, idea.sift_key, idea.kept, idea.choose, idea.min_size, idea.size_vote, idea.som_side,
-               idea.whole_sigma, idea.centre_sigma, idea.soft, idea.unit_weights)
+               idea.whole_sigma, idea.centre_sigma, idea.inner_radius, idea.centre_quadrants, idea.soft, idea.unit_weights, idea.dense_kept, idea.dense_cell,
+               idea.augment)
         if key not in self._developments:
-            views = _development_views(seed, SomParams().pretrain_views, "varied")
-            seen = [chosen(found, idea) for found in self.described(f"development {seed}", views, idea)]
-            som = SomParams(rows=idea.som_side, cols=idea.som_side)
-            codebook = train_som(np.vstack([s[0] for s in seen]), som, np.random.default_rng(derive_seed(seed, 0xDE7E10)))
+            views = _development_views(seed, SOM.pretrain_views, SOM.development)
+            if idea.augment != "none":
+                rng = np.random.default_rng(derive_seed(seed, 0xA061))
+                changed = [augmented(view, rng) for view in views]
+                views = changed if idea.augment == "replaced" else views + changed
+            seen = [chosen(found, idea) for found in self.described(f"development {seed} {idea.augment}", views, idea)]
+            som = dataclasses.replace(SOM, rows=idea.som_side, cols=idea.som_side)
+            codebook = train_som(np.vstack([s[0] for s in seen]), som, np.random.default_rng(derive_seed(seed, _DEVELOPMENT)))
             histograms = np.array([histogram(codebook, s, idea) for s in seen if len(s[0])])
             self._developments[key] = (codebook, histograms.mean(axis=0), unit_weights(codebook, seen, histograms, idea))
         return self._developments[key]
@@ -229,26 +385,27 @@ class Bench:
         if idea.oracle:
             found = {c: [on_object(f, mask) for f, mask in zip(found[c], self.masks[c])] for c in classes}
         train, test = split_train_test({c: list(range(len(pool[c]))) for c in classes}, VIEWS_LEARNT, seed)
-        som = SomParams(rows=idea.som_side, cols=idea.som_side)
-        w = initial_weights(np.random.default_rng(derive_seed(seed, 0x3E16475, 0)), len(baseline) + 1, len(classes), 0.01)
+        som = dataclasses.replace(SOM, rows=idea.som_side, cols=idea.som_side)
+        w = initial_weights(np.random.default_rng(derive_seed(seed, _WEIGHTS, 0)), len(baseline) + 1, len(classes),
+                            EARLIER_DEFAULTS.weight_init_scale)
         learnt, views_seen = [], 0
         for k in range(VIEWS_LEARNT):
             for c, cls in enumerate(classes):
                 seen = chosen(found[cls][train[cls][k]], idea)
                 if len(seen[0]):
                     vf = features(histogram(codebook, seen, idea), (codebook, baseline, weights))
-                    w = widrow_hoff(w, vf, np.eye(len(classes))[c], 0.3)
+                    w = widrow_hoff(w, vf, np.eye(len(classes))[c], LEARNING_RATE)
                     if idea.mirrored:
-                        mirror = (seen[0][:, MIRRORED_BINS], np.c_[1 - seen[1][:, 0], seen[1][:, 1]], seen[2])
+                        mirror = (seen[0][:, MIRRORED_BINS], np.c_[1 - seen[1][:, 0], seen[1][:, 1]], seen[2], seen[3])
                         mirror_vf = features(histogram(codebook, mirror, idea), (codebook, baseline, weights))
-                        w = widrow_hoff(w, mirror_vf, np.eye(len(classes))[c], 0.3)
+                        w = widrow_hoff(w, mirror_vf, np.eye(len(classes))[c], LEARNING_RATE)
                         learnt.append((mirror_vf, c))
                     codebook = adapt_online(codebook, seen[0], views_seen, som)
                     views_seen += 1
                     learnt.append((vf, c))
         for _ in range(idea.passes - 1):
             for vf, c in learnt:
-                w = widrow_hoff(w, vf, np.eye(len(classes))[c], 0.3)
+                w = widrow_hoff(w, vf, np.eye(len(classes))[c], LEARNING_RATE)
         right = total = 0
         for c, cls in enumerate(classes):
             for i in test[cls]:
@@ -259,16 +416,31 @@ class Bench:
         return right / total
 
 
+def augmented(view: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """The view turned up to 30°, scaled 0.7–1.3×, blurred up to σ 2 px, relit (contrast 0.5–1.5×,
+    gamma 0.6–1.6, a brightness ramp across it) and given pixel noise up to σ 10 grey levels."""
+    rows, cols = view.shape[:2]
+    turn = cv2.getRotationMatrix2D((cols / 2, rows / 2), rng.uniform(-30, 30), rng.uniform(0.7, 1.3))
+    pixels = cv2.warpAffine(view, turn, (cols, rows), borderMode=cv2.BORDER_REFLECT).astype(np.float32) / 255
+    blur = rng.uniform(0, 2)
+    if blur > 0.3:
+        pixels = cv2.GaussianBlur(pixels, (0, 0), blur)
+    ramp = np.linspace(-1, 1, cols, dtype=np.float32)[None, :, None] * rng.uniform(-0.25, 0.25)
+    pixels = np.clip((pixels - 0.5) * rng.uniform(0.5, 1.5) + 0.5 + ramp, 0, 1) ** rng.uniform(0.6, 1.6)
+    pixels = pixels * 255 + rng.normal(0, rng.uniform(0, 10), pixels.shape).astype(np.float32)
+    return np.clip(pixels, 0, 255).astype(np.uint8)
+
+
 def unit_weights(codebook: np.ndarray, seen: list, histograms: np.ndarray, idea: Idea) -> np.ndarray:
     if idea.unit_weights == "spread":  # units that fire alike on every development view say little
         weights = 1.0 / np.sqrt(np.maximum(histograms.std(axis=0), 1e-3))
         return weights / weights.mean()
     if idea.unit_weights == "centreness":  # units whose hits lie near the centre more often than most
         near, hits = np.zeros(len(codebook)), np.zeros(len(codebook))
-        for descriptors, positions, _ in seen:
+        for descriptors, positions, _, _ in seen:
             if len(descriptors):
                 units = best_matching_units(codebook, descriptors)
-                near += np.bincount(units[((positions - 0.5) ** 2).sum(axis=1) < 0.09], minlength=len(codebook))
+                near += np.bincount(units[((positions - 0.5) ** 2).sum(axis=1) < SOM.centre_radius**2], minlength=len(codebook))
                 hits += np.bincount(units, minlength=len(codebook))
         share = near.sum() / hits.sum()
         return np.tile((near + share) / (hits + 1) / share, 2)
@@ -277,12 +449,15 @@ def unit_weights(codebook: np.ndarray, seen: list, histograms: np.ndarray, idea:
 
 def on_object(found: Keypoints, mask: np.ndarray) -> Keypoints:
     """Only the keypoints within 3 px of the object (the oracle rows)."""
-    if not len(found["pos"]):
-        return found
     grown = cv2.dilate(mask.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
-    x, y = np.clip((found["pos"] * np.array(mask.shape[::-1])).astype(int), 0, np.array(mask.shape[::-1]) - 1).T
-    inside = grown[y, x]
-    return {key: value[inside] for key, value in found.items()}
+    frame = np.array(mask.shape[::-1])
+
+    def inside(positions: np.ndarray) -> np.ndarray:
+        x, y = np.clip((positions * frame).astype(int), 0, frame - 1).reshape(-1, 2).T
+        return grown[y, x]
+
+    detected, grid = inside(found["pos"]), inside(found["grid_pos"])
+    return {key: value[grid if key.startswith("grid") else detected] for key, value in found.items()}
 
 
 def saved_as_the_folder(image: Image.Image) -> np.ndarray:
@@ -338,13 +513,56 @@ def check_against_the_pipeline(bench: Bench) -> None:
             raise SystemExit(f"{idea}: the bench gives {ours}, evaluate {theirs}: the re-count is not faithful")
 
 
+def grid_cost(views: list[np.ndarray]) -> dict:
+    """CPU ms per view: the pipeline's SIFT, and each dense idea's extra description (its grid's
+    ``compute`` and, when it keeps a share of the grid, the gradient energy), interleaved."""
+    current = PerceptionParams().sift
+    grids = {name: idea for name, (idea, _) in IDEAS.items() if idea.dense and not idea.oracle}
+    gray = [foveated(to_gray(view, current.work_size), current.fovea) for view in views]
+    detector = cv2.SIFT_create(nfeatures=current.max_keypoints, nOctaveLayers=current.octave_layers,  # type: ignore[attr-defined]
+                               contrastThreshold=current.contrast_threshold, edgeThreshold=current.edge_threshold)
+    steps: dict[str, Callable[[np.ndarray], object]] = {"pipeline SIFT": lambda g: detector.detectAndCompute(g, None)}
+    for name, idea in grids.items():
+        steps[name] = functools.partial(grid_descriptors, idea=idea)
+    cpu: dict[str, list[float]] = {name: [] for name in steps}
+    for frame in gray:
+        for name, step in steps.items():
+            start = time.thread_time()
+            step(frame)
+            cpu[name].append((time.thread_time() - start) * 1000)
+    return {name: {"median": round(float(np.median(ms)), 3), "p95": round(float(np.percentile(ms, 95)), 3)}
+            for name, ms in cpu.items()}
+
+
+def grid_descriptors(gray: np.ndarray, idea: Idea) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The grid's descriptors, positions (fractions of the frame) and, when the idea keeps only a
+    share of the grid, its points' gradient energy (else ones)."""
+    lattice = dense_keypoints(gray.shape, idea.dense, idea.dense_span, idea.dense_size, idea.dense_scales,
+                              idea.octave_layers)
+    placed, described = _grid_describer(idea.octave_layers, idea.sigma).compute(gray, list(lattice))
+    energy = gradient_energy(gray, placed) if idea.dense_kept < 1 else np.ones(len(placed))
+    positions = np.array([k.pt for k in placed]) / np.array([gray.shape[1], gray.shape[0]], float)
+    return normalise_descriptors(described, root_sift=True), positions, energy
+
+
+@functools.lru_cache(maxsize=4)
+def _grid_describer(octave_layers: int, sigma: float) -> cv2.SIFT:
+    return cv2.SIFT_create(nOctaveLayers=octave_layers, sigma=sigma)  # type: ignore[attr-defined]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--only", nargs="*", default=None, help="measure only the ideas whose names contain one of these")
+    parser.add_argument("--timing", action="store_true", help="time SIFT and the dense grids, measure nothing else")
     args = parser.parse_args()
+    cv2.setNumThreads(1)
+    if args.timing:
+        shaded, _, _ = validation_folders()
+        print(json.dumps({"cpu_ms_per_view": grid_cost([v for views in shaded.values() for v in views]),
+                          "load_average": os.getloadavg()}, indent=1, ensure_ascii=False))
+        return
     ideas = {name: idea for name, idea in IDEAS.items()
              if args.only is None or any(part in name for part in args.only)}
-    cv2.setNumThreads(1)
     shaded, drawn, masks = validation_folders()
     bench = Bench(masks)
     check_against_the_pipeline(bench)
