@@ -6,6 +6,9 @@ at a time, so the simulator has no learning code of its own.
 
 from __future__ import annotations
 
+import mmap
+import threading
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -118,17 +121,66 @@ _FILLS = {name: np.nan if _FIELD_TYPES[name] == np.float64 else 0 if name in ("r
           for name in _TRIAL_FIELDS}
 
 
-def _empty_trials(steps: int, n: int, with_views: bool) -> dict:
-    """The record, unfilled: each trial writes its whole row (values and fills, ``_record``),
-    so the memory is touched once, while the row is in the cache; ``_fill_the_rest`` fills the
-    trials after the last session ended."""
-    trials = {}
-    for name in _TRIAL_FIELDS:
-        if name == "view_seed" and not with_views:
-            trials[name] = np.full((steps, n), -1, dtype=np.int8)  # no views: every entry says "none"
-            continue
-        trials[name] = np.empty((steps, n), dtype=_FIELD_TYPES[name])
-    return trials
+class RecordMemory:
+    """Memory for the records of big batches, kept when a result is dropped and handed to the next
+    batch of the same size. Freed, a record's tens of MB went back to the kernel (glibc trims the
+    top of its heap), so every other batch of 10,000 sessions faulted about 5,500 pages in again:
+    12–20 ms of system time in a 100 ms batch. A block is reused only once no table of the result
+    it held is alive (its base array is gone); at most ``keep`` blocks are kept."""
+
+    SMALLEST = 1 << 22  # below 4 MB malloc keeps freed memory anyway
+
+    def __init__(self, keep: int = 2):
+        self.keep = keep
+        self._blocks: list[tuple[mmap.mmap, weakref.ref]] = []
+        self._lock = threading.Lock()  # batches may run in threads (a Dask worker's)
+
+    def take(self, nbytes: int) -> np.ndarray:
+        """``nbytes`` of memory as a uint8 array, unfilled."""
+        if nbytes < self.SMALLEST:
+            return np.empty(nbytes, dtype=np.uint8)
+        with self._lock:
+            free = [k for k, (_, user) in enumerate(self._blocks) if user() is None]
+            same = [k for k in free if len(self._blocks[k][0]) == nbytes]
+            if same:
+                return self._lend(same[0], self._blocks[same[0]][0])
+            if len(self._blocks) < self.keep:
+                self._blocks.append((mmap.mmap(-1, nbytes), weakref.ref(_NOBODY)))
+                return self._lend(len(self._blocks) - 1, self._blocks[-1][0])
+            if free:  # a kept block of another size: this size is the one in use now
+                self._blocks[free[0]][0].close()
+                return self._lend(free[0], mmap.mmap(-1, nbytes))
+        return np.empty(nbytes, dtype=np.uint8)
+
+    def _lend(self, k: int, block: mmap.mmap) -> np.ndarray:
+        whole = np.frombuffer(block, dtype=np.uint8)  # every table carved from it keeps it as its base
+        self._blocks[k] = (block, weakref.ref(whole))
+        return whole
+
+
+_NOBODY = np.empty(0)  # a weak reference to it stays alive: a block just made is not free before it is lent
+_RECORD_MEMORY = RecordMemory()
+
+
+def _empty_record(steps: int, n: int, needs: int, with_views: bool, record_levels: bool):
+    """The record, unfilled: (trials, levels, motivation), all carved from one block of memory.
+    Each trial writes its whole row (values and fills, ``_record``), so the memory is touched
+    once, while the row is in the cache; ``_fill_the_rest`` fills the trials after the last
+    session ended. Levels and motivation are read only for trials that happened (t < iterations),
+    so they need no fill; two floats per need and trial, they are most of a batch's memory."""
+    shapes: dict[str, tuple[tuple[int, ...], np.dtype]] = {name: ((steps, n), np.dtype(np.int8 if name == "view_seed" and not with_views else _FIELD_TYPES[name]))
+              for name in _TRIAL_FIELDS}
+    if record_levels:
+        shapes.update(levels=((steps, n, needs), np.dtype(np.float64)), motivation=((steps, n, needs), np.dtype(np.float64)))
+    sizes = {name: int(np.prod(shape)) * dtype.itemsize for name, (shape, dtype) in shapes.items()}
+    starts = np.cumsum([0] + [-(-size // 64) * 64 for size in sizes.values()])  # each table on its own cache lines
+    block = _RECORD_MEMORY.take(int(starts[-1]))
+    tables = {name: block[start:start + sizes[name]].view(dtype).reshape(shape)
+              for (name, (shape, dtype)), start in zip(shapes.items(), starts)}
+    if not with_views:
+        tables["view_seed"][...] = -1  # no views: every entry says "none"
+    levels, motivation = tables.pop("levels", None), tables.pop("motivation", None)
+    return tables, levels, motivation
 
 
 def _fill_the_rest(trials: dict, first: int, with_views: bool) -> None:
@@ -232,10 +284,7 @@ def run_trials(robot: Robot, caregiver, on_step=None, record_levels: bool = True
     programme's next session of the same participants) until every session ends."""
     study, seed = robot.study, robot.seed
     n, steps, needs = len(robot.sessions), study.end.max_iterations, len(study.needs)
-    trials = _empty_trials(steps, n, robot.perceiver.needs_views)
-    # Read only for trials that happened (t < iterations), so they need no fill. Two floats per
-    # need and trial are most of a batch's memory: without them a big run faults in half the pages.
-    levels, motivation = (np.empty((steps, n, needs)), np.empty((steps, n, needs))) if record_levels else (None, None)
+    trials, levels, motivation = _empty_record(steps, n, needs, robot.perceiver.needs_views, record_levels)
     active = np.arange(n)
     for t in range(steps):
         if not len(active):
