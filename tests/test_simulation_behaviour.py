@@ -92,7 +92,7 @@ def test_summary_has_the_promised_keys():
         assert all(a >= b for a, b in itertools.pairwise(running))  # sessions only ever leave
     assert result["simulated"] is True and result["perception"] == "symbolic"
     assert result["sessions"] == 100
-    assert result["iterations_per_second"] == pytest.approx(result["iterations"] / result["seconds"], rel=0.01)
+    assert_rate_of_rounded_seconds(result["iterations_per_second"], result["iterations"], result["seconds"])
 
 
 def test_median_convergence_is_null_when_fewer_than_half_converge():
@@ -139,10 +139,16 @@ def test_summary_seconds_are_all_the_work_and_engine_seconds_the_batches_alone()
     run = simulate(default_study(), "atp", ["dot"], 60, seed=1)
     result = summary(run)
     assert 0 < result["engine_seconds"] <= result["seconds"] <= time.perf_counter() - before
-    assert result["engine_iterations_per_second"] == pytest.approx(result["iterations"] / result["engine_seconds"], rel=0.01)
+    assert_rate_of_rounded_seconds(result["engine_iterations_per_second"], result["iterations"], result["engine_seconds"])
     earlier = summary(run, started=time.perf_counter() - 5.0)  # a caller's own start counts too
     assert earlier["seconds"] >= 5.0
-    assert earlier["iterations_per_second"] == pytest.approx(result["iterations"] / earlier["seconds"], rel=0.01)
+    assert_rate_of_rounded_seconds(earlier["iterations_per_second"], result["iterations"], earlier["seconds"])
+
+
+def assert_rate_of_rounded_seconds(rate: float, iterations: int, seconds: float) -> None:
+    """``rate`` is iterations over the seconds before the summary rounded them to 4 decimals:
+    within half a unit of the last decimal either way, however short the run (and a float's rounding)."""
+    assert iterations / (seconds + 5e-5) * (1 - 1e-9) <= rate <= iterations / max(seconds - 5e-5, 1e-12) * (1 + 1e-9)
 
 
 def test_a_batch_without_need_levels_records_the_same_trials():
