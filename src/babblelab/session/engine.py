@@ -36,6 +36,7 @@ PROMPT_TYPES = {"iteration": np.int32, "need": np.int8, "ticks": np.int32, "word
                 "word_known": np.int8}
 REACTION_TYPES = {"reward": np.int8, "expression": np.int8, "satisfied_need": np.int8, "predicted_need": np.int8,
                   "mar": np.float64, "end_reason": np.int8}
+_NO_KNOWN = np.zeros(0, dtype=PROMPT_TYPES["word_known"])  # the compiled prompt wrote word_known itself
 _NO_TABLE = np.zeros(0, dtype=np.int64)  # non-DOT: the compiled rules draw the expression instead
 
 
@@ -184,7 +185,9 @@ class Robot:
     def prompt(self, rows: np.ndarray, into: dict[str, np.ndarray] | None = None) -> Prompt:
         """Ticks pass until a need is strong enough; the robot expresses it and babbles. When ``into``
         is given (the simulator's record of this trial: levels and motivation (rows, needs), and each
-        field of ``PROMPT_TYPES``), the rows' values are written there too, by the compiled rule at once."""
+        field of ``PROMPT_TYPES``), the rows' values are written there too, by the compiled rule at once;
+        the compiled rules then fill word_known in ``receive``, which reads the same table to learn
+        (so ``into``'s word_known is complete once the trial's ``receive`` has run)."""
         if self._prompt_compiles(rows):
             return self._prompt_compiled(rows, into)
         at = self._select(rows)
@@ -220,7 +223,8 @@ class Robot:
             rows, self.iteration, self.levels, self.clock, self.perceiver.stimulus(), self.decay, float(spec.threshold),
             int(spec.max_ticks), self.streams.keys("need_tie"), self.values.q, self.values.wins, float(epsilon),
             self.streams.keys("policy"), self.pending_need, self.pending_word, out["levels"], out["motivation"],
-            out["iteration"], out["need"], out["ticks"], out["word"], out["p_word"], out["word_known"])
+            out["iteration"], out["need"], out["ticks"], out["word"], out["p_word"], out["word_known"],
+            into is not None and self._receive_compiles(rows))
         return Prompt(n, need, out["ticks"], out["levels"], out["motivation"], word, out["p_word"], out["word_known"])
 
     def _wait_for_need(self, at: np.ndarray | slice, rows: np.ndarray,
@@ -237,12 +241,15 @@ class Robot:
                 into: dict[str, np.ndarray] | None = None) -> Reaction:
         """The caregiver gave ``objects``: perceive, consume, learn, react, maybe end. When ``into`` is
         given (the simulator's record of this trial), each field of ``REACTION_TYPES`` is written there too."""
-        if kernels.on(len(rows)) and isinstance(self.perceiver, SymbolicPerceiver):
+        if self._receive_compiles(rows):
             return self._receive_compiled(rows, objects, into)
         reaction = self._receive(rows, objects, views)
         if into is not None:
             _write_into(into, reaction, tuple(REACTION_TYPES))
         return reaction
+
+    def _receive_compiles(self, rows: np.ndarray) -> bool:
+        return kernels.on(len(rows)) and isinstance(self.perceiver, SymbolicPerceiver)
 
     def _receive(self, rows: np.ndarray, objects: np.ndarray, views: Sequence[np.ndarray | None] | None) -> Reaction:
         at = self._select(rows)
@@ -271,7 +278,7 @@ class Robot:
             self.values.pulls, self.values.wins, float(policy.alpha), float(policy.success), float(policy.failure),
             self.iteration, self.fulfilled, self.reward_sums, self._end_rule_codes, table, self.streams.keys("feedback"),
             len(feedback.POSITIVE), self.end_reason, out["reward"], out["expression"], out["satisfied_need"],
-            out["predicted_need"], out["mar"], out["end_reason"])
+            out["predicted_need"], out["mar"], out["end_reason"], _NO_KNOWN if into is None else into["word_known"])
         return Reaction(n, reward, expression, out["satisfied_need"], out["predicted_need"], out["mar"],
                         out["end_reason"])
 

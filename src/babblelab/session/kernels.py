@@ -31,11 +31,12 @@ AHEAD = 16  # rows between a prefetch and the row that reads it
 @kernel
 def prompt(rows, iteration, levels, clock, stimulus, decay, threshold, max_ticks, tie_keys, q, wins, epsilon,
            policy_keys, pending_need, pending_word, after, m, iteration_out, need_out, ticks, word_out, p_word,
-           known):
+           known, known_at_receive):
     """Ticks pass, a need is expressed and a word babbled; updates the state of ``rows`` in place
     and writes each row's levels and motivation into ``after`` and ``m`` (rows, needs), and its
     iteration, need, ticks, word, p_word and word_known into the outputs of those names (in
-    whatever types they have: the simulator's record's).
+    whatever types they have: the simulator's record's). With ``known_at_receive``, word_known
+    is left to ``receive``, which reads the same entry of ``wins`` to learn.
 
     Returns (iteration, need, word) per row, as int64 for the caregiver."""
     count, needs = len(rows), levels.shape[1]
@@ -61,7 +62,8 @@ def prompt(rows, iteration, levels, clock, stimulus, decay, threshold, max_ticks
         chosen, chance = epsilon_greedy_row(q, row, best, epsilon, uniform_at(policy_keys, row, n), p)
         n_out[i], need[i], word[i], p_word[i] = n, best, chosen, chance
         iteration_out[i], need_out[i], word_out[i] = n, best, chosen
-        known[i] = wins[row, best, chosen] > 0
+        if not known_at_receive:
+            known[i] = wins[row, best, chosen] > 0
         pending_need[row], pending_word[row] = best, chosen
     return n_out, need, word
 
@@ -69,11 +71,14 @@ def prompt(rows, iteration, levels, clock, stimulus, decay, threshold, max_ticks
 @kernel
 def receive(rows, objects, affordance, perceived, from_perception, levels, satiation, pending_need, pending_word,
             q, pulls, wins, alpha, success_reward, failure_reward, iteration, fulfilled, reward_sums, end_rule, positive_table,
-            feedback_keys, positives, end_reason, reward_out, expression_out, satisfied, predicted, mar, reason_out):
+            feedback_keys, positives, end_reason, reward_out, expression_out, satisfied, predicted, mar, reason_out,
+            known):
     """The object arrives: consume, perceive (symbolically: ``perceived`` is the perceiver's table of
     the need each object satisfies), learn, react, maybe end; updates the state in place and writes
     each row's reward, expression, satisfied and predicted need, MAR and end reason into the
-    outputs of those names (in whatever types they have: the simulator's record's).
+    outputs of those names (in whatever types they have: the simulator's record's), and into
+    ``known`` (unless it is empty) whether the word had earned the need before, as the prompt
+    would have (nothing changes ``wins`` in between).
 
     Returns (iteration, reward, expression) per row, as int64 for the caregiver."""
     count = len(rows)
@@ -95,6 +100,8 @@ def receive(rows, objects, affordance, perceived, from_perception, levels, satia
         success = (predicted_now if from_perception else satisfied_now) == need[i]
         reward[i] = 1 if success else -1
         satisfied[i], predicted[i], reward_out[i] = satisfied_now, predicted_now, reward[i]
+        if len(known):
+            known[i] = wins[row, need[i], word] > 0
         update_row(q, pulls, wins, row, need[i], word, success, alpha, success_reward, failure_reward)
     settle_rows(rows, need, reward, iteration, fulfilled, reward_sums, pending_need, pending_word, end_rule, n_out, mar,
                 reason)
