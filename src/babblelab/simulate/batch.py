@@ -150,7 +150,9 @@ class RecordMemory:
             if free:  # a kept block of another size: this size is the one in use now
                 self._blocks[free[0]][0].close()
                 return self._lend(free[0], mmap.mmap(-1, nbytes))
-        return np.empty(nbytes, dtype=np.uint8)
+        # Not kept, and not NumPy's either: NumPy asks for 2 MB pages from 4 MB on, and finding
+        # them can stall a first touch for milliseconds (the kernel compacts memory).
+        return np.frombuffer(mmap.mmap(-1, nbytes), dtype=np.uint8)
 
     def _lend(self, k: int, block: mmap.mmap) -> np.ndarray:
         whole = np.frombuffer(block, dtype=np.uint8)  # every table carved from it keeps it as its base
