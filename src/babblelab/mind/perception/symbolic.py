@@ -26,10 +26,10 @@ class SymbolicPerceiver:
         response[np.arange(len(study.objects)), self.affordance] = study.motivation.satiation
         # s_i = max over the objects in view (all of them, on the table) of clip(ISP_i, 0, 1).
         self._stimulus = np.clip(response, 0.0, 1.0).max(axis=0)
-        self._rows = len(session_ids)
+        self._every_row = np.broadcast_to(self._stimulus, (len(session_ids), n_needs))  # asked for every trial
 
     def stimulus(self) -> np.ndarray:
-        return np.broadcast_to(self._stimulus, (self._rows, len(self._stimulus)))
+        return self._every_row
 
     def observe(self, rows: np.ndarray, objects: np.ndarray, views: object, ris: np.ndarray | None) -> np.ndarray:
         """The need each object satisfies; told, not seen, so views and RIS are not needed."""
