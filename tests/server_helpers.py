@@ -18,6 +18,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import httpx
+import psutil
 import pytest
 from sqlalchemy import MetaData, create_engine, func, select, text
 from sqlalchemy.engine import make_url
@@ -235,17 +236,30 @@ class ServerProcess:
     """``babblelab serve`` as a child process on a free loopback port."""
 
     QUIET = ("--no-access-log", "--log-level", "warning")
+    BIND_ATTEMPTS = 3  # a port found free may be taken by another process before the server binds it
 
     def __init__(self, url: str, workdir: Path, port: int | None = None, options: tuple[str, ...] = QUIET):
         self.url = url
         self.options = options
         self.workdir = workdir
-        self.port = port or free_port()
-        self.base = f"http://127.0.0.1:{self.port}"
+        self.port_was_chosen = port is not None
         self.process: subprocess.Popen[bytes] | None = None
-        self.log = workdir / f"serve-{self.port}.log"
+        self._use_port(port or free_port())
+
+    def _use_port(self, port: int) -> None:
+        self.port = port
+        self.base = f"http://127.0.0.1:{self.port}"
+        self.log = self.workdir / f"serve-{self.port}.log"
 
     def start(self, timeout: float = 120.0) -> ServerProcess:  # a loaded CI machine may take a minute
+        for _ in range(1 if self.port_was_chosen else self.BIND_ATTEMPTS):
+            if self._launch(timeout):
+                return self
+            self._use_port(free_port())
+        raise RuntimeError(f"every free port found was taken before the server bound it: {self.log.read_text()[-2000:]}")
+
+    def _launch(self, timeout: float) -> bool:
+        """Start the server and wait until it answers; False when another process took its port first."""
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         env.pop("BABBLELAB_DATABASE_URL", None)
         with self.log.open("ab") as log:
@@ -256,14 +270,29 @@ class ServerProcess:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             if self.process.poll() is not None:
-                raise RuntimeError(f"server exited: {self.log.read_text()[-2000:]}")
-            try:
-                if httpx.get(f"{self.base}/healthz", timeout=1.0).status_code == 200:
-                    return self
-            except httpx.HTTPError:
-                time.sleep(0.1)
+                printed = self.log.read_text()
+                if "address already in use" in printed and not self.port_was_chosen:
+                    return False
+                raise RuntimeError(f"server exited: {printed[-2000:]}")
+            if self._answers() and self._listens():  # ours, not another process on the same port
+                return True
+            time.sleep(0.1)
         self.kill()  # a server that never answered must not outlive the test
         raise RuntimeError(f"server did not start: {self.log.read_text()[-2000:]}")
+
+    def _answers(self) -> bool:
+        try:
+            return httpx.get(f"{self.base}/healthz", timeout=1.0).status_code == 200
+        except httpx.HTTPError:
+            return False
+
+    def _listens(self) -> bool:
+        assert self.process is not None
+        try:
+            sockets = psutil.Process(self.process.pid).net_connections("tcp")
+        except psutil.NoSuchProcess:
+            return False
+        return any(s.status == psutil.CONN_LISTEN and s.laddr.port == self.port for s in sockets)
 
     def kill(self) -> None:
         """SIGKILL: no shutdown handler runs, exactly like a crash."""
