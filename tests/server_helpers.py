@@ -232,6 +232,15 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
+def listens_on(process: subprocess.Popen, port: int) -> bool:
+    """Whether ``process`` itself listens on ``port`` (not another process that took the port)."""
+    try:
+        sockets = psutil.Process(process.pid).net_connections("tcp")
+    except psutil.NoSuchProcess:
+        return False
+    return any(s.status == psutil.CONN_LISTEN and s.laddr.port == port for s in sockets)
+
+
 class ServerProcess:
     """``babblelab serve`` as a child process on a free loopback port."""
 
@@ -288,11 +297,7 @@ class ServerProcess:
 
     def _listens(self) -> bool:
         assert self.process is not None
-        try:
-            sockets = psutil.Process(self.process.pid).net_connections("tcp")
-        except psutil.NoSuchProcess:
-            return False
-        return any(s.status == psutil.CONN_LISTEN and s.laddr.port == self.port for s in sockets)
+        return listens_on(self.process, self.port)
 
     def kill(self) -> None:
         """SIGKILL: no shutdown handler runs, exactly like a crash."""

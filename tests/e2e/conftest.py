@@ -18,7 +18,7 @@ from pathlib import Path
 
 import httpx
 import pytest
-from e2e_support import AXE_JS, BABBLELAB, CHROMIUM, CHROMIUM_ARGS, Server, Study
+from e2e_support import AXE_JS, BABBLELAB, CHROMIUM, CHROMIUM_ARGS, Server, Study, listens_on
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 WEB_DIR = REPO_ROOT / "web"
@@ -119,13 +119,14 @@ def picture_objects(workdir: Path) -> str:
 
 
 def wait_healthy(server: Server, timeout: float = 120.0) -> None:  # a loaded CI machine may take a minute
+    port = int(server.base.rsplit(":", 1)[1])
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if server.process.poll() is not None:
             raise RuntimeError(f"babblelab serve exited: {server.log.read_text()[-3000:]}")
         try:
-            if httpx.get(f"{server.base}/healthz", timeout=1.0).status_code == 200:
-                return
+            if httpx.get(f"{server.base}/healthz", timeout=1.0).status_code == 200 and listens_on(server.process, port):
+                return  # ours answered, not another process that took the port
         except httpx.HTTPError:
             pass
         time.sleep(0.2)

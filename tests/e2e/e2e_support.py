@@ -24,7 +24,7 @@ from sqlalchemy import create_engine, text
 from babblelab import i18n
 from babblelab.study import parse_study
 from babblelab.study.godspeed import GODSPEED_ITEMS
-from server_helpers import days_pass  # noqa: F401  (the e2e tests' one import line for their helpers)
+from server_helpers import days_pass, listens_on  # noqa: F401  (the e2e tests' one import line for their helpers)
 
 BABBLELAB = str(Path(sys.executable).with_name("babblelab"))  # the installed entry point
 AXE_JS = Path(__file__).resolve().parents[2] / "web" / "node_modules" / "axe-core" / "axe.min.js"
