@@ -535,6 +535,31 @@ def inject_axe(page: Any, axe_js: Path) -> None:
         page.evaluate("() => {" + axe_js.read_text() + "\n}")
 
 
+class StayingNavigation:
+    """The page's own navigations to ``pattern`` (a panel's return address), each answered at once
+    with 204 No Content, so the page stays on the screen that navigated, however long the test
+    takes to read it. (A route held unanswered leaves the page mid-navigation, where Playwright's
+    evaluate waits until the test's time limit.)"""
+
+    def __init__(self, page: Any, pattern: str):
+        self.page = page
+        self.requests: list[Any] = []
+        page.route(pattern, self._answer)
+
+    def _answer(self, route: Any) -> None:
+        self.requests.append(route.request)
+        route.fulfill(status=204)
+
+    def first(self, timeout_s: float = 20.0) -> Any:
+        """The first such navigation request, waited for (Playwright answers routes while it waits)."""
+        for _ in range(int(timeout_s * 10)):
+            if self.requests:
+                assert self.requests[0].is_navigation_request(), "the page fetched the address instead of going there"
+                return self.requests[0]
+            self.page.wait_for_timeout(100)
+        raise AssertionError(f"the page did not go to the address in {timeout_s} s")
+
+
 def wait_until(page: Any, function_js: str, arg: Any = None, timeout: float = 30_000) -> Any:
     """Playwright's wait_for_function without its in-page eval, which the app's
     Content-Security-Policy (no 'unsafe-eval') refuses: the predicate is polled every animation

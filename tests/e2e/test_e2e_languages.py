@@ -21,6 +21,7 @@ from e2e_support import (
     Audit,
     Participant,
     Server,
+    StayingNavigation,
     assert_stored,
     days_pass,
     read_session,
@@ -186,15 +187,6 @@ def open_on(context: Any, url: str, slug: str, language: str, screen: str) -> tu
     return participant, Audit(participant)
 
 
-def wait_for_route(page: Any, held: list[Any], timeout_s: float = 20.0) -> None:
-    """Until a held route has caught its request (Playwright hands routes over while it waits)."""
-    for _ in range(int(timeout_s * 10)):
-        if held:
-            return
-        page.wait_for_timeout(100)
-    raise AssertionError(f"no request reached the held route in {timeout_s} s")
-
-
 def check_heading(participant: Participant, audit: Audit, name: str, key: str, **values: Any) -> None:
     wait_until(participant.page, "h => document.querySelector('h1') && document.querySelector('h1').textContent === h",
                arg=participant.text[key].format(**values))
@@ -254,21 +246,16 @@ def check_panel_screens(server: Server, context: Any, client: httpx.Client, slug
     preview_audit.check("preview banner")
     preview.page.close()
 
-    # The panel's page is held back, so the return screen stays while it is checked.
     session = play_over_http(client, slug, {"external_id": f"pid-{language}"})
-    back: list[Any] = []
     finished = Participant(context.new_page(), slug, language)
-    finished.page.route("**/panel-done?*", back.append)
+    back = StayingNavigation(finished.page, "**/panel-done?*")  # the return screen stays while it is checked
     finished.page.goto(f"{server.app_url(slug)}&token={session}")
     finished.wait_screen("debrief")
     finished_audit = Audit(finished)
     note = finished.page.locator("[data-testid=return-note]").inner_text()
     assert note == finished.text["debrief.return_note"].format(seconds=5)
     finished_audit.check("return to the panel")
-    wait_for_route(finished.page, back)
-    assert back[0].request.url.endswith(f"cc={read_session(server.db_url, session).completion_code}")
-    back[0].fulfill(status=200, content_type="text/plain", body="panel")
-    finished.page.wait_for_url("**/panel-done?*")
+    assert back.first().url.endswith(f"cc={read_session(server.db_url, session).completion_code}")  # by itself
     finished.page.close()
 
     again, again_audit = open_on(context, f"{server.app_url(slug)}&PROLIFIC_PID=pid-{language}", slug, language, "error")

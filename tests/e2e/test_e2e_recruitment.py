@@ -14,7 +14,7 @@ from urllib.parse import parse_qs, urlparse
 
 import httpx
 import pytest
-from e2e_support import BABBLELAB, Participant, Server, keys_by_need, read_session, wait_until
+from e2e_support import BABBLELAB, Participant, Server, StayingNavigation, keys_by_need, read_session, wait_until
 from sqlalchemy import create_engine, text
 
 PASSWORD = "an e2e admin passphrase"
@@ -113,12 +113,13 @@ completion_url = "{server.base}/healthz?cc={{code}}"
     participant.wait_screen("consent")
     address = parse_qs(urlparse(participant.page.url).query)
     assert address == {"study": [slug]}, f"the panel's parameters stayed in the address: {address}"
+    back = StayingNavigation(participant.page, "**/healthz?cc=*")  # the return screen stays while it is read
     play_to_the_end(participant, server, toml)
     code = participant.completion_code()
     button = participant.page.locator("[data-testid=return-button]")
     assert button.get_attribute("href") == f"{server.base}/healthz?cc={code}"
     assert "taken back to the study site" in participant.page.locator("[data-testid=return-note]").inner_text()
-    participant.page.wait_for_url(f"{server.base}/healthz?cc={code}", timeout=15_000)  # by itself
+    assert back.first().url == f"{server.base}/healthz?cc={code}"  # by itself
     stored = query(server.db_url, "SELECT p.external_id, p.recruitment_params, s.completion_code FROM participants p "
                                   "JOIN sessions s ON s.participant_id = p.id WHERE s.study_id = "
                                   "(SELECT id FROM studies WHERE slug = :slug)", slug=slug)
