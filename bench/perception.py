@@ -19,7 +19,8 @@ Accuracy: train on K views per object, test on the rest, for K in 1, 3, 5, 10, o
 set: the project's two generators (``rendered``, ``cluttered``: a fresh pool per seed) and the
 folders made apart from the renderer (``tests/data/photos``: drawn with Pillow;
 ``tests/data/shaded``: lit 3-D surfaces). Each seed is a fresh robot and a fresh split; the
-figures are the mean over seeds and a 95 % t-interval of that mean.
+figures are the mean over seeds and a 95 % t-interval of that mean. ``OPTIONS`` (off by
+default) are measured after 10 views per object on every set, in the same run.
 
 Usage:  nice -n 10 .venv/bin/python bench/perception.py [--images 60] [--seeds 5] [--test-per-class 30]
 """
@@ -58,10 +59,18 @@ PARAMETER_SETS = {"baseline": PerceptionParams.from_mapping(BASELINE), "current"
 # The yardstick: SIFT on the shrunk frame with the perceiver's settings, without the fovea (which
 # is the perceiver's own step and counted with what it adds).
 SIFT_ALONE = dataclasses.replace(PARAMETER_SETS["current"].sift, fovea=0.0)
-# Timed only: two of the most accurate settings on validation views of docs/perception.md (a
-# 12×12 or 16×16 map on the 75 strongest keypoints), to show what they would cost.
+# Options off by default, measured after 10 views per object beside the defaults: the hue
+# histogram (beyond the paper), and the most accurate setting on validation views of
+# docs/perception.md (chosen there, measured here on the held-out folders once).
+OPTIONS = {
+    "colour": {"colour_bins": 8},
+    "best_on_validation": {"sift.max_keypoints": 75, "som.rows": 12, "som.cols": 12, "som.layout": "nested",
+                           "mirror_learning": True},
+}
+# Timed as well: a 12×12 or 16×16 map on the 75 strongest keypoints, to show what they cost.
 TIMED_SETS = {**PARAMETER_SETS, **{f"som{side}_75_keypoints": PerceptionParams.from_mapping(
-    {"som.rows": side, "som.cols": side, "sift.max_keypoints": 75}) for side in (12, 16)}}
+    {"som.rows": side, "som.cols": side, "sift.max_keypoints": 75}) for side in (12, 16)},
+    "best_on_validation": PerceptionParams.from_mapping(OPTIONS["best_on_validation"])}
 
 
 def _stats(ms: list[float]) -> dict:
@@ -180,18 +189,20 @@ def accuracy(seeds: int, test_per_class: int) -> dict:
     return out
 
 
-def colour_option(seeds: int, test_per_class: int) -> dict:
-    """The option beyond the paper, hue histogram of the centre (``colour_bins`` 8), after 10
-    views per object on every set, beside the defaults measured above."""
-    params = PerceptionParams.from_mapping({"colour_bins": 8})
-    out = {}
-    for image_set in (*GENERATORS, *FOLDERS):
-        folder = load_folder(FOLDERS[image_set]) if image_set in FOLDERS else None
-        runs = [evaluate(folder if folder is not None else
-                         rendered_dataset(OBJECT_IDS, max(TRAINING_SIZES) + test_per_class, seed, image_set),
-                         max(TRAINING_SIZES), seed, params) for seed in range(seeds)]
-        out[image_set] = interval([r["accuracy"] for r in runs])
-    return {"params": {"colour_bins": 8}, "accuracy_after_10": out}
+def options(seeds: int, test_per_class: int) -> dict:
+    """Each of ``OPTIONS`` after 10 views per object on every set, over ``seeds`` robots."""
+    out: dict = {}
+    for name, values in OPTIONS.items():
+        params = PerceptionParams.from_mapping(values)
+        accuracy = {}
+        for image_set in (*GENERATORS, *FOLDERS):
+            folder = load_folder(FOLDERS[image_set]) if image_set in FOLDERS else None
+            runs = [evaluate(folder if folder is not None else
+                             rendered_dataset(OBJECT_IDS, max(TRAINING_SIZES) + test_per_class, seed, image_set),
+                             max(TRAINING_SIZES), seed, params) for seed in range(seeds)]
+            accuracy[image_set] = interval([r["accuracy"] for r in runs])
+        out[name] = {"params": values, "accuracy_after_10": accuracy}
+    return out
 
 
 def main() -> None:
@@ -212,7 +223,7 @@ def main() -> None:
     }
     if not args.latency_only:
         result["accuracy_after_training_images_per_class"] = accuracy(args.seeds, args.test_per_class)
-        result["colour_option"] = colour_option(args.seeds, args.test_per_class)
+        result["options"] = options(args.seeds, args.test_per_class)
     print(json.dumps(result, indent=2))
 
 

@@ -51,7 +51,7 @@ from scipy import stats
 from babblelab.images.folder import load_folder
 from babblelab.images.render import OBJECT_IDS
 from babblelab.mind.perception.evaluate import evaluate, rendered_dataset, split_train_test
-from babblelab.mind.perception.features import foveated, normalise_descriptors, to_gray
+from babblelab.mind.perception.features import foveated, mirrored, normalise_descriptors, to_gray
 from babblelab.mind.perception.perceptron import initial_weights, widrow_hoff
 from babblelab.mind.perception.sift import _DEVELOPMENT, _WEIGHTS, PerceptionParams, _development_views, derive_seed
 from babblelab.mind.perception.som import adapt_online, best_matching_units, train_som
@@ -61,10 +61,6 @@ SEEDS = 5
 VIEWS_LEARNT = 10
 SETS = ("shaded", "drawn", "cluttered", "rendered")
 Keypoints = dict[str, np.ndarray]
-# OpenCV lays a descriptor out as 4 × 4 cells × 8 orientations, in the keypoint's own frame; the
-# mirror image's descriptor has the cell rows reversed and every orientation negated (found by
-# matching the keypoints of frames and their mirrors: 4 % relative error, against 85 % unpermuted).
-MIRRORED_BINS = np.arange(128).reshape(4, 4, 8)[::-1][:, :, (-np.arange(8)) % 8].ravel()
 EARLIER_DEFAULTS = PerceptionParams.from_mapping({"sift.fovea": 0.0})
 
 
@@ -208,6 +204,9 @@ IDEAS: dict[str, tuple[Idea, tuple[str, ...]]] = {
         Idea(fovea=0.3, detected=50, kept=50, som_side=16, mirrored=True, inner_radius=0.15), SETS),
     "fovea 0.3 + 75 keypoints + SOM 20×20 + learn mirrored + a third histogram within 0.15": (
         Idea(fovea=0.3, detected=75, kept=75, som_side=20, mirrored=True, inner_radius=0.15), SETS),
+    "fovea 0.3 + 75 keypoints + SOM 12×12 + a third histogram within 0.15": (
+        Idea(fovea=0.3, detected=75, kept=75, som_side=12, inner_radius=0.15), SETS),
+    "fovea 0.3 + learn mirrored + a third histogram within 0.15": (Idea(fovea=0.3, mirrored=True, inner_radius=0.15), SETS),
     "oracle: keypoints on the object only": (Idea(detected=0, oracle=True), ("shaded",)),
     "oracle + SOM 16×16": (Idea(detected=0, oracle=True, som_side=16), ("shaded",)),
     "oracle + dense grid 8×8, 8 and 16 px": (Idea(detected=0, oracle=True, dense=8, dense_scales=2), ("shaded",)),
@@ -396,7 +395,7 @@ class Bench:
                     vf = features(histogram(codebook, seen, idea), (codebook, baseline, weights))
                     w = widrow_hoff(w, vf, np.eye(len(classes))[c], LEARNING_RATE)
                     if idea.mirrored:
-                        mirror = (seen[0][:, MIRRORED_BINS], np.c_[1 - seen[1][:, 0], seen[1][:, 1]], seen[2], seen[3])
+                        mirror = (*mirrored(seen[0], seen[1]), seen[2], seen[3])
                         mirror_vf = features(histogram(codebook, mirror, idea), (codebook, baseline, weights))
                         w = widrow_hoff(w, mirror_vf, np.eye(len(classes))[c], LEARNING_RATE)
                         learnt.append((mirror_vf, c))
@@ -503,14 +502,23 @@ def interval(values: list[float]) -> dict:
 
 
 def check_against_the_pipeline(bench: Bench) -> None:
-    """The rows of the earlier and the new defaults re-count what the pipeline counts: they must
-    give ``evaluate``'s own figures."""
+    """Rows the pipeline can also run (the earlier and the current defaults, and its options for
+    mirror learning and the nested layout) re-count what the pipeline counts: they must give
+    ``evaluate``'s own figures."""
     folder = load_folder(DATA / "shaded")
-    for idea, params in ((Idea(), EARLIER_DEFAULTS), (Idea(fovea=0.3), PerceptionParams())):
+    for idea, params in PIPELINE_ROWS:
         ours = bench.accuracy(folder, "committed shaded", 0, idea)
         theirs = evaluate(folder, VIEWS_LEARNT, 0, params)["accuracy"]
         if abs(ours - theirs) > 1e-9:
             raise SystemExit(f"{idea}: the bench gives {ours}, evaluate {theirs}: the re-count is not faithful")
+
+
+PIPELINE_ROWS = (
+    (Idea(), EARLIER_DEFAULTS),
+    (Idea(fovea=PerceptionParams().sift.fovea), PerceptionParams()),
+    (Idea(fovea=0.3, mirrored=True, inner_radius=SOM.centre_radius / 2),
+     PerceptionParams.from_mapping({"mirror_learning": True, "som.layout": "nested"})),
+)
 
 
 def grid_cost(views: list[np.ndarray]) -> dict:

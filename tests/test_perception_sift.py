@@ -209,3 +209,43 @@ def test_the_fovea_is_a_checked_parameter():
     assert PerceptionParams.from_mapping({"sift.fovea": 0}).sift.fovea == 0.0  # off: the frame as it is
     with pytest.raises(ParameterError, match=r"sift\.fovea must be between 0 \(off\) and 10"):
         PerceptionParams.from_mapping({"sift.fovea": -0.1})
+
+
+def test_mirrored_descriptors_are_what_sift_gives_on_the_mirror_image():
+    from babblelab.mind.perception.features import SiftParams, mirrored, sift_features
+
+    plain = SiftParams(fovea=0.0)
+    errors, unpermuted = [], []
+    for k in range(3):
+        frame = rendered_view(STUDY.objects[k].id, 700 + k)
+        descriptors, positions = sift_features(frame, plain)
+        flipped, flipped_positions = sift_features(np.ascontiguousarray(frame[:, ::-1]), plain)
+        guessed, guessed_positions = mirrored(descriptors, positions)
+        for descriptor, guess, where in zip(descriptors, guessed, guessed_positions):
+            # the mirror image's keypoint at the same place (pixel centres shift x by one pixel)
+            distance = np.abs(flipped_positions - where).max(axis=1) * 192
+            if distance.min() < 1.5:
+                match = flipped[np.argmin(distance)]
+                errors.append(np.linalg.norm(guess - match))
+                unpermuted.append(np.linalg.norm(descriptor - match))
+    assert len(errors) > 100
+    assert np.median(errors) < 0.2 < np.median(unpermuted)
+
+
+def test_mirror_learning_is_an_option_that_takes_a_second_step_and_replays_identically():
+    import pytest
+
+    from babblelab.mind.perception.sift import ParameterError, PerceptionParams
+
+    assert PerceptionParams().mirror_learning is False
+    with pytest.raises(ParameterError, match="'mirror_learning' must be bool"):
+        PerceptionParams.from_mapping({"mirror_learning": 1})
+    params = PerceptionParams.from_mapping({"mirror_learning": True})
+    first, replay = (SiftPerceiver(STUDY, np.array([0]), seed=5, params=params) for _ in range(2))
+    plain = SiftPerceiver(STUDY, np.array([0]), seed=5)
+    assert np.array_equal(first.state()["codebooks"], plain.state()["codebooks"])  # one development for both
+    for robot in (first, replay, plain):
+        hand_over(robot, [0, 0, 0], [0, 1, 2], seed_base=400)
+    assert first.state_digest() == replay.state_digest()
+    assert np.array_equal(first.state()["codebooks"], plain.state()["codebooks"])  # the map learns each view once
+    assert not np.allclose(first.state()["weights"], plain.state()["weights"])

@@ -66,6 +66,12 @@ def test_layout_histogram_by_hand():
     # zeros), bottom-left unit 2 (y 0.5 is the lower half), bottom-right unit 1 twice.
     pyramid = layout_histogram(units, 3, positions, "pyramid", 1.0)
     assert np.allclose(pyramid, np.r_[whole, [1, 0, 0], [0, 0, 0], [0, 0, 1], [0, 1, 0]])
+    # Nested: a third histogram of the keypoints within half the centre's radius. Both central
+    # keypoints lie 0.05 from the centre: inside a 0.15 disc, outside a 0.04 one (whose cell is zeros).
+    nested = layout_histogram(units, 3, positions, "nested", 1.0, centre_radius=0.3)
+    assert np.allclose(nested, np.r_[whole, centre, centre])
+    assert np.allclose(layout_histogram(units, 3, positions, "nested", 1.0, centre_radius=0.08),
+                       np.r_[whole, centre, [0, 0, 0]])
 
 
 def test_a_centre_histogram_ignores_what_lies_around_the_object():

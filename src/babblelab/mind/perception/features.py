@@ -127,6 +127,18 @@ def _fovea_weight(shape: tuple[int, ...], sigma: float) -> np.ndarray:
     return weight
 
 
+# OpenCV lays a descriptor out as 4 × 4 cells × 8 orientations, in the keypoint's own frame; the
+# mirror image's descriptor has the cell rows reversed and every orientation negated (found by
+# matching the keypoints of frames and their mirror images: 4 % relative error, 85 % unpermuted).
+MIRRORED_BINS = np.arange(DESCRIPTOR_SIZE).reshape(4, 4, 8)[::-1][:, :, (-np.arange(8)) % 8].ravel()
+
+
+def mirrored(descriptors: np.ndarray, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """What SIFT would give for the frame's mirror image (left and right swapped), without
+    running it: the descriptors' bins permuted, the positions' x turned to 1 − x."""
+    return descriptors[:, MIRRORED_BINS], np.column_stack([1.0 - positions[:, 0], positions[:, 1]])
+
+
 def normalise_descriptors(descriptors: np.ndarray, root_sift: bool) -> np.ndarray:
     """Unit-length rows; RootSIFT takes the square root of the L1-normalised histogram first."""
     d = descriptors.astype(np.float32)

@@ -22,7 +22,7 @@ import numpy as np
 
 from babblelab.errors import UserError
 from babblelab.images.render import OBJECT_IDS, cluttered_view, generic_view, rendered_view
-from babblelab.mind.perception.features import SiftParams, colour_histogram, sift_features
+from babblelab.mind.perception.features import SiftParams, colour_histogram, mirrored, sift_features
 from babblelab.mind.perception.perceptron import initial_weights, internal_state_prediction, widrow_hoff
 from babblelab.mind.perception.som import (
     SomParams,
@@ -69,6 +69,10 @@ class PerceptionParams:
     colour_bins: int = 0
     """0: the paper's grey SIFT only. Above 0 (an option beyond the paper): VF also holds a hue
     histogram of this many bins, plus a colourless bin, of the frame's centre disc."""
+    mirror_learning: bool = False
+    """An option beyond the paper: after each view it learns from, the perceptron takes a second
+    Widrow–Hoff step on the view's mirror image (its descriptors permuted, no second SIFT), as
+    if the object had been shown turned the other way."""
 
     @property
     def feature_count(self) -> int:
@@ -140,8 +144,9 @@ def visual_development(seed: int, params: PerceptionParams = PerceptionParams())
     """Codebook pre-training; identical for every session of ``seed`` and ``params``, computed once."""
     # One computation even when many sessions start at once (a live study's first minute):
     # without the lock each concurrent caller would pre-train its own copy, 20 joins taking ~20 s.
-    with _development_lock:
-        return _visual_development(seed, params)
+    with _development_lock:  # keyed by what development depends on: other knobs share the codebook
+        return _visual_development(seed, PerceptionParams(sift=params.sift, som=params.som,
+                                                          colour_bins=params.colour_bins))
 
 
 _development_lock = threading.Lock()
@@ -301,22 +306,29 @@ class SiftPerceiver:
             return None
         units = best_matching_units(self._codebooks[row], described.descriptors)
         histogram = _histogram(self._codebooks[row], described, self.params.som, units)
-        return _Seen(described.descriptors, units, histogram,
-                     visual_features(histogram, self._baselines[row], self.params.som.bias))
+        return _Seen(described, units, histogram, visual_features(histogram, self._baselines[row], self.params.som.bias))
 
     def _see_and_learn(self, row: int, view: np.ndarray | None, ris: np.ndarray) -> int:
         seen = self._look(row, view)
         if seen is None:
             return -1
         predicted = int(np.argmax(internal_state_prediction(self._weights[row], seen.vf)))
-        self._weights[row] = widrow_hoff(self._weights[row], seen.vf, ris, self.params.learning_rate)
+        weights = widrow_hoff(self._weights[row], seen.vf, ris, self.params.learning_rate)
+        if self.params.mirror_learning:
+            weights = widrow_hoff(weights, self._mirror_image_vf(row, seen.described), ris, self.params.learning_rate)
+        self._weights[row] = weights
         som = self.params.som
-        self._codebooks[row] = adapt_online(self._codebooks[row], seen.descriptors, int(self._observations[row]),
-                                            som, seen.units)
+        self._codebooks[row] = adapt_online(self._codebooks[row], seen.described.descriptors,
+                                            int(self._observations[row]), som, seen.units)
         self._baselines[row] += som.habituation_rate * (seen.histogram - self._baselines[row])
         self._observations[row] += 1
         self._table_stale[row] = True
         return predicted
+
+    def _mirror_image_vf(self, row: int, described: _Described) -> np.ndarray:
+        descriptors, positions = mirrored(described.descriptors, described.positions)
+        histogram = _histogram(self._codebooks[row], _Described(descriptors, positions, described.colour), self.params.som)
+        return visual_features(histogram, self._baselines[row], self.params.som.bias)
 
     def _refresh_table(self) -> None:
         if self._table_features is None:
@@ -338,9 +350,10 @@ class SiftPerceiver:
 
 @dataclass(frozen=True)
 class _Seen:
-    """A view as one robot saw it: descriptors, their best-matching units, histogram and VF."""
+    """A view as one robot saw it: what the eye took from it, the descriptors' best-matching
+    units, the histogram and VF."""
 
-    descriptors: np.ndarray
+    described: _Described
     units: np.ndarray
     histogram: np.ndarray
     vf: np.ndarray

@@ -54,8 +54,9 @@ class SomParams:
     layout: str = "centre"
     """Spatial layout of the histogram: ``global`` (one histogram over the frame, the earlier
     default), ``centre`` (that one, then one of the keypoints near the frame's centre, where a
-    handed object is held up to the robot's eye), ``centre_only``, or ``pyramid`` (the global
-    one, then one per quadrant)."""
+    handed object is held up to the robot's eye), ``nested`` (those two, then one of the keypoints
+    within half the centre's radius), ``centre_only``, or ``pyramid`` (the global one, then one
+    per quadrant)."""
     centre_radius: float = 0.3
     """The ``centre`` cell: keypoints within this fraction of the frame's size from its centre."""
     habituation_rate: float = 0.0
@@ -81,7 +82,7 @@ class SomParams:
         return self.units * LAYOUT_CELLS[self.layout]
 
 
-LAYOUT_CELLS = {"global": 1, "centre": 2, "centre_only": 1, "pyramid": 5}
+LAYOUT_CELLS = {"global": 1, "centre": 2, "nested": 3, "centre_only": 1, "pyramid": 5}
 
 
 @functools.lru_cache(maxsize=8)
@@ -183,11 +184,14 @@ def layout_cells(positions: np.ndarray, layout: str, centre_radius: float) -> np
     whole = np.ones((1, len(positions)), bool)
     if layout == "global":
         return whole
-    near_centre = (((positions - 0.5) ** 2).sum(axis=1) < centre_radius**2)[None]
+    squared = ((positions - 0.5) ** 2).sum(axis=1)
+    near_centre = (squared < centre_radius**2)[None]
     if layout == "centre_only":
         return near_centre
     if layout == "centre":
         return np.vstack([whole, near_centre])
+    if layout == "nested":
+        return np.vstack([whole, near_centre, squared < (centre_radius / 2) ** 2])
     quadrant = (positions[:, 1] >= 0.5) * 2 + (positions[:, 0] >= 0.5)
     return np.vstack([whole, quadrant[None] == np.arange(4)[:, None]])
 
