@@ -47,13 +47,13 @@ system-deps:
 	if [ -n "$$missing" ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; fi
 
 # The Reachy Mini SDK in its own environment (it pins numpy, protobuf and mujoco of its own).
-# Its PyGObject and pycairo build from source against these Debian packages; unshare and ip
+# Its PyGObject and pycairo build from source (a C compiler, pkg-config) against these Debian packages; unshare and ip
 # put the simulated daemon in a private network namespace. Built wheels are kept in
 # var/reachy-wheels, so a second install builds nothing.
 REACHY_VENV := .venv-reachy
 REACHY_STAMP := $(REACHY_VENV)/.installed
 REACHY_WHEELS := var/reachy-wheels
-REACHY_DEBIAN := libcairo2-dev libgirepository1.0-dev gir1.2-gstreamer-1.0 gir1.2-gst-plugins-base-1.0 \
+REACHY_DEBIAN := gcc pkg-config libcairo2-dev libgirepository1.0-dev gir1.2-gstreamer-1.0 gir1.2-gst-plugins-base-1.0 \
 	gstreamer1.0-plugins-base gstreamer1.0-plugins-good iproute2 util-linux
 reachy: $(REACHY_STAMP)
 

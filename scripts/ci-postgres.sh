@@ -1,5 +1,5 @@
 #!/bin/sh
-# Start the machine's PostgreSQL 15 cluster and create the test role and database.
+# Install (if missing) and start the machine's PostgreSQL 15 cluster, and create the test role and database.
 # Idempotent: safe to run again while the cluster is already up.
 # Afterwards:  export BABBLELAB_TEST_POSTGRES_URL=postgresql+psycopg://babblelab:babblelab@127.0.0.1:5432/babblelab_test
 set -eu
@@ -10,6 +10,10 @@ ROLE=babblelab
 PASSWORD=babblelab
 DB=babblelab_test
 
+# A machine without PostgreSQL gets Debian's (its package makes and starts the main cluster).
+if ! command -v pg_lsclusters >/dev/null 2>&1 || [ ! -d "/etc/postgresql/$VERSION/$CLUSTER" ]; then
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "postgresql-$VERSION" >/dev/null
+fi
 if ! pg_lsclusters -h | awk -v v="$VERSION" -v c="$CLUSTER" '$1==v && $2==c {print $4}' | grep -q online; then
     pg_ctlcluster "$VERSION" "$CLUSTER" start
 fi
