@@ -94,6 +94,10 @@ class Idea:
     """Above 0: a third histogram, of the keypoints within this fraction of the frame from its centre."""
     centre_quadrants: bool = False
     """Four more histograms, one per quadrant of the centre disc."""
+    frame_quadrants: bool = False
+    """Four more histograms, one per quadrant of the frame (``som.layout = "pyramid"`` beside the centre)."""
+    surround: bool = False
+    """The first histogram counts only the keypoints outside the centre disc (centre and surround)."""
     unit_weights: str = "none"  # none | spread (1/√std over development) | centreness
     soft: int = 0
     """Above 0: each keypoint's vote is shared among its nearest ``soft`` units."""
@@ -181,6 +185,9 @@ IDEAS: dict[str, tuple[Idea, tuple[str, ...]]] = {
         Idea(fovea=0.3, dense=10, dense_scales=2, dense_kept=0.5, dense_cell=True), SETS),
     "fovea 0.3 + development views changed": (Idea(fovea=0.3, augment="replaced"), SETS),
     "fovea 0.3 + development views and changed copies": (Idea(fovea=0.3, augment="added"), SETS),
+    "fovea 0.3 + the frame's 4 quadrants": (Idea(fovea=0.3, frame_quadrants=True), SETS),
+    "fovea 0.3 + centre and surround (the first histogram without the centre's keypoints)": (
+        Idea(fovea=0.3, surround=True), SETS),
     "fovea 0.3 + contrast threshold 0.01": (Idea(fovea=0.3, contrast_threshold=0.01), SETS),
     "fovea 0.3 + contrast threshold 0.005": (Idea(fovea=0.3, contrast_threshold=0.005), SETS),
     "fovea 0.3 + contrast threshold 0.01 + 300 keypoints": (
@@ -324,6 +331,8 @@ def histogram(codebook: np.ndarray, seen: Seen, idea: Idea) -> np.ndarray:
     whole = np.exp(-squared / (2 * idea.whole_sigma**2)) if idea.whole_sigma else np.ones(len(squared))
     centre = (np.exp(-squared / (2 * idea.centre_sigma**2)) if idea.centre_sigma
               else (squared < SOM.centre_radius**2).astype(float))
+    if idea.surround:
+        whole = whole * (squared >= SOM.centre_radius**2)
     cells = []
     weights: tuple[np.ndarray, ...] = ((whole * votes * ~on_grid, centre * votes * ~on_grid, votes * on_grid)
                                        if idea.dense_cell else (whole * votes, centre * votes))
@@ -332,6 +341,9 @@ def histogram(codebook: np.ndarray, seen: Seen, idea: Idea) -> np.ndarray:
     if idea.centre_quadrants:
         quadrant = (positions[:, 1] >= 0.5) * 2 + (positions[:, 0] >= 0.5)
         weights += tuple(centre * votes * (quadrant == q) for q in range(4))
+    if idea.frame_quadrants:
+        quadrant = (positions[:, 1] >= 0.5) * 2 + (positions[:, 0] >= 0.5)
+        weights += tuple(votes * (quadrant == q) for q in range(4))
     for weight in weights:
         counts = np.bincount(units.ravel(), weights=(weight[:, None] * shares).ravel(), minlength=len(codebook))
         cells.append((counts / max(weight.sum(), 1e-12)) ** SOM.power)
@@ -361,9 +373,7 @@ class Bench:
     def development(self, seed: int, idea: Idea) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Codebook, habitual histogram and unit weights after the robot's development (as the
         pipeline's, with the idea's keypoints)."""
-        key = (seed, idea.sift_key, idea.kept, idea.choose, idea.min_size, idea.size_vote, idea.som_side,
-               idea.whole_sigma, idea.centre_sigma, idea.inner_radius, idea.centre_quadrants, idea.soft, idea.unit_weights, idea.dense_kept, idea.dense_cell,
-               idea.augment)
+        key = (seed, dataclasses.replace(idea, passes=1, mirrored=False, oracle=False))  # what learning alone changes
         if key not in self._developments:
             views = _development_views(seed, SOM.pretrain_views, SOM.development)
             if idea.augment != "none":
