@@ -219,6 +219,8 @@ IDEAS: dict[str, tuple[Idea, tuple[str, ...]]] = {
     "oracle + dense grid 8×8, 8 and 16 px": (Idea(detected=0, oracle=True, dense=8, dense_scales=2), ("shaded",)),
     "oracle + dense grid 8×8, 8 and 16 px, own histogram": (
         Idea(detected=0, oracle=True, dense=8, dense_scales=2, dense_cell=True), ("shaded",)),
+    "oracle + SOM 16×16 + learn mirrored + a third histogram within 0.15": (
+        Idea(detected=0, oracle=True, som_side=16, mirrored=True, inner_radius=0.15), ("shaded",)),
     "oracle + 10 Widrow–Hoff passes": (Idea(detected=0, oracle=True, passes=10), ("shaded",)),
 }
 
