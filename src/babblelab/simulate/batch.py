@@ -145,19 +145,27 @@ class RecordMemory:
             if same:
                 return self._lend(same[0], self._blocks[same[0]][0])
             if len(self._blocks) < self.keep:
-                self._blocks.append((mmap.mmap(-1, nbytes), weakref.ref(_NOBODY)))
+                self._blocks.append((_anonymous(nbytes), weakref.ref(_NOBODY)))
                 return self._lend(len(self._blocks) - 1, self._blocks[-1][0])
             if free:  # a kept block of another size: this size is the one in use now
                 self._blocks[free[0]][0].close()
-                return self._lend(free[0], mmap.mmap(-1, nbytes))
-        # Not kept, and not NumPy's either: NumPy asks for 2 MB pages from 4 MB on, and finding
-        # them can stall a first touch for milliseconds (the kernel compacts memory).
-        return np.frombuffer(mmap.mmap(-1, nbytes), dtype=np.uint8)
+                return self._lend(free[0], _anonymous(nbytes))
+        return np.frombuffer(_anonymous(nbytes), dtype=np.uint8)
 
     def _lend(self, k: int, block: mmap.mmap) -> np.ndarray:
         whole = np.frombuffer(block, dtype=np.uint8)  # every table carved from it keeps it as its base
         self._blocks[k] = (block, weakref.ref(whole))
         return whole
+
+
+def _anonymous(nbytes: int) -> mmap.mmap:
+    """Private anonymous memory in 2 MB pages where the system has them, as NumPy asks for its big
+    arrays: the first touch of 40 MB costs ~7 ms of system time that way, ~16 ms in 4 KB pages
+    (and ~20-55 ms as mmap's default, shared memory)."""
+    block = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
+    if hasattr(mmap, "MADV_HUGEPAGE"):
+        block.madvise(mmap.MADV_HUGEPAGE)
+    return block
 
 
 _NOBODY = np.empty(0)  # a weak reference to it stays alive: a block just made is not free before it is lent
