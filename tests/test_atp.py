@@ -8,7 +8,9 @@ import sys
 import numpy as np
 import pytest
 
+from babblelab import kernels
 from babblelab.caregivers import load_caregiver
+from babblelab.caregivers.builtin import ATPCaregiver
 from babblelab.errors import UserError
 from babblelab.simulate.batch import run_batch
 from babblelab.simulate.run import with_feedback_condition
@@ -82,3 +84,41 @@ def test_atp_parameters_are_declared(name):
     from babblelab.caregivers import BUILTIN
 
     assert name in [p.name for p in BUILTIN["atp"].parameters]
+
+
+class _NeverFolded(ATPCaregiver):
+    """The atp caregiver keeping its stored scales however small they get (float64 holds 1e-120)."""
+
+    def _fold_tiny_scales(self, rows):
+        pass
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_folding_a_tiny_scale_back_into_the_traces_changes_no_learning(compiled):
+    # 0.99 forgetting a trial: the scales pass 1e-100 after 51 trials and are folded back; a fold
+    # changes only how the traces are stored, so the true traces and the choices must be the ones
+    # of a caregiver that never folds.
+    forgetting = {"alpha": np.linspace(0.1, 0.9, 300), "forgetting": 0.99, "prospective_forgetting": 0.99}
+
+    def trials(caregiver):
+        caregiver.reset(STUDY, 5, IDS[:300], [tuple(f"w{k}" for k in range(6))] * 300)
+        draws, objects = np.random.default_rng(1), []
+        for t in range(60):
+            rows, iteration = IDS[:300], np.full(300, t + 1)
+            word = draws.integers(0, 6, 300)
+            given, _ = caregiver.draw(rows, iteration, word, draws.integers(0, 3, 300))
+            reward = np.where(draws.random(300) < 0.6, 1, -1)
+            caregiver.observe(rows, iteration, word, given, reward, np.where(reward > 0, draws.integers(1, 4, 300), 0))
+            objects.append(given)
+        true_p = caregiver.scale_p[:, None]
+        return (np.array(objects), caregiver.retrospective * caregiver.scale_r[:, None, None],
+                caregiver.expectancy * np.repeat(true_p, caregiver.n_words, axis=0),
+                caregiver.mediation * caregiver.scale_p)
+
+    with kernels.using(False):
+        unfolded = trials(_NeverFolded(**forgetting))
+    with kernels.using(compiled):
+        folded = trials(load_caregiver("atp", forgetting))
+    assert np.array_equal(folded[0], unfolded[0])
+    for table, reference in zip(folded[1:], unfolded[1:]):  # to rounding, against each table's own size
+        assert np.abs(table - reference).max() <= 1e-9 * np.abs(reference).max()

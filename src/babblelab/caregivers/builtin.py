@@ -247,8 +247,11 @@ class ATPCaregiver(BatchCaregiver):
             return
         at = self._select(rows)
         pairs = self._pairs(rows, word)
-        cue = self._cue(at, pairs)  # the cue at choice: the expectancies as they were before this trial's forgetting
         self._forget(rows)
+        # The cue at choice, in the units of the forgotten traces. Taken after the forgetting, because
+        # folding a tiny scale back into E changes E's stored units, and a cue stored before the fold
+        # would be read ~1e100 times too large.
+        cue = self._cue(at, pairs)
         alpha = self.value("alpha", at)
         self._learn_retrospective(at, pairs, objects, reward, alpha)
         # Successes teach the prospective side; a zero step leaves the other rows as they are
