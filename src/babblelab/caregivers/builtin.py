@@ -247,11 +247,10 @@ class ATPCaregiver(BatchCaregiver):
             return
         at = self._select(rows)
         pairs = self._pairs(rows, word)
-        self._forget(rows)
-        # The cue at choice, in the units of the forgotten traces. Taken after the forgetting, because
-        # folding a tiny scale back into E changes E's stored units, and a cue stored before the fold
-        # would be read ~1e100 times too large.
-        cue = self._cue(at, pairs)
+        cue = self._cue(at, pairs)  # the cue at choice: the expectancies as they were before this trial's forgetting
+        folded = self._forget(rows)
+        if folded is not None:  # a tiny scale folded back into E changed E's stored units: the cue follows them
+            cue = cue * folded
         alpha = self.value("alpha", at)
         self._learn_retrospective(at, pairs, objects, reward, alpha)
         # Successes teach the prospective side; a zero step leaves the other rows as they are
@@ -312,24 +311,30 @@ class ATPCaregiver(BatchCaregiver):
         self.scale_p *= retained
         self._fold_tiny_scales(self._every_row)
 
-    def _forget(self, rows):
+    def _forget(self, rows) -> np.ndarray | None:
         at = self._select(rows)
         self.scale_r[at] *= 1.0 - self.value("forgetting", at)
         self.scale_p[at] *= 1.0 - self.value("prospective_forgetting", at)
-        self._fold_tiny_scales(rows)
+        return self._fold_tiny_scales(rows)
 
-    def _fold_tiny_scales(self, rows):
+    def _fold_tiny_scales(self, rows) -> np.ndarray | None:
+        """Fold a scale near underflow back into its traces. Returns, per row, the factor its E was
+        folded by (1 where it was not), or None when no E was."""
         at = self._select(rows)
+        factor = None
         if self.scale_r[at].min() < 1e-100:  # fold the factor back in before it underflows
             tiny = rows[self.scale_r[rows] < 1e-100]
             self.retrospective[tiny] *= self.scale_r[tiny, None, None]
             self.scale_r[tiny] = 1.0
         if self.scale_p[at].min() < 1e-100:
-            tiny = rows[self.scale_p[rows] < 1e-100]
+            folds = self.scale_p[rows] < 1e-100
+            factor = np.where(folds, self.scale_p[rows], 1.0)
+            tiny = rows[folds]
             by_session = self.expectancy.reshape(len(self.sessions), self.n_words, len(POSITIVE))
             by_session[tiny] *= self.scale_p[tiny, None, None]
             self.mediation[:, :, tiny] *= self.scale_p[tiny]
             self.scale_p[tiny] = 1.0
+        return factor
 
 
 def _identity(expectancy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -62,14 +62,14 @@ def shifted_choice_values(retrospective, scale_r, scale_p, mediation, expectancy
 def learn(retrospective, expectancy, mediation, identity_sum, expecting, scale_r, scale_p, alpha, forgetting,
           prospective_forgetting, rows, word, objects, reward, expression):
     """A trial's forgetting, then every route's learning, in place (parameters: one value per session).
-    The prospective route learns from the cue at choice, made from the expectancies after the forgetting
-    (which moves only the scales, or folds a tiny one back into the traces: either way the same true cue)."""
+    The prospective route learns from the cue at choice, made from the expectancies before the forgetting."""
     # Scratch rows, allocated once per call (an allocation per row would cost more than the rule).
     outcomes = mediation.shape[0]
     words = retrospective.shape[0] // len(scale_r)
     c, error, before, after = np.empty(outcomes), np.empty(mediation.shape[1]), np.empty(outcomes), np.empty(outcomes)
-    cue = np.empty((outcomes, 1))
-    _forget(retrospective, expectancy, mediation, scale_r, scale_p, forgetting, prospective_forgetting, rows)
+    cue, folded = np.empty((outcomes, len(rows))), np.zeros(len(rows), dtype=np.bool_)
+    _forget(retrospective, expectancy, mediation, expecting, identity_sum, scale_r, scale_p, forgetting,
+            prospective_forgetting, rows, word, cue, folded)
     for i in range(len(rows)):
         if i + AHEAD < len(rows):  # the traces a later row learns, asked for now
             ahead = rows[i + AHEAD] * words + word[i + AHEAD]
@@ -81,16 +81,19 @@ def learn(retrospective, expectancy, mediation, identity_sum, expecting, scale_r
         won = alpha[row] if reward[i] > 0 else 0.0
         # A zero step adds only zeros, which leave every trace as it is (none is ever -0.0).
         if won != 0.0:
-            cue_at(expectancy, expecting, identity_sum, row, pair, cue, 0)
-            _learn_prospective(mediation, cue, scale_p[row], 0, row, objects[i], won, c, error)
+            if not folded[i]:  # the forgetting left E as it was (only the scales moved): the cue at choice is the cue now
+                cue_at(expectancy, expecting, identity_sum, row, pair, cue, i)
+            _learn_prospective(mediation, cue, scale_p[row], i, row, objects[i], won, c, error)
             _learn_expectancy(expectancy, identity_sum, expecting, scale_p[row], row, pair, expression[i], won,
                               before, after)
 
 
 @step
-def _forget(retrospective, expectancy, mediation, scale_r, scale_p, forgetting, prospective_forgetting, rows):
+def _forget(retrospective, expectancy, mediation, expecting, identity_sum, scale_r, scale_p, forgetting,
+            prospective_forgetting, rows, word, cue, folded):
     """Every row's decay through the stored scales, before any learning as in the NumPy rule; a
-    scale near underflow is folded back into its traces. All rows in one loop: a step called
+    scale near underflow is folded back into its traces (a row whose E is folded keeps its cue
+    at choice in ``cue`` first, in the folded units, and is marked ``folded``). All rows in one loop: a step called
     row by row with arrays and branches made numba count references (atomically) every row."""
     words = retrospective.shape[0] // len(scale_r)
     for i in range(len(rows)):
@@ -103,6 +106,10 @@ def _forget(retrospective, expectancy, mediation, scale_r, scale_p, forgetting, 
                     retrospective[pair, o] *= scale_r[row]
             scale_r[row] = 1.0
         if scale_p[row] < 1e-100:
+            cue_at(expectancy, expecting, identity_sum, row, row * words + word[i], cue, i)
+            for e in range(expectancy.shape[1]):  # into the units of the folded traces
+                cue[e, i] *= scale_p[row]
+            folded[i] = True
             for e in range(expectancy.shape[1]):
                 for pair in range(row * words, (row + 1) * words):
                     expectancy[pair, e] *= scale_p[row]
