@@ -221,13 +221,13 @@ def _record_caregiver(trials, t, rows, objects, p_object, seeds, write=None):
         write(trials["view_seed"], t, rows, seeds, _FILLS["view_seed"])
 
 
-def _robot_row(trials, levels, motivation, t: int, needs: int) -> dict[str, np.ndarray]:
+def _robot_row(trials, levels, motivation, t: int) -> dict[str, np.ndarray]:
     """Row ``t`` of the record, for the robot to write its fields into while every session runs
-    (a copy of each a trial saved). The levels and motivation go to scratch when not recorded."""
+    (a copy of each a trial saved). Unrecorded, ``levels`` and ``motivation`` are one (sessions,
+    needs) scratch table each, written over every trial."""
     row = {name: trials[name][t] for name in _ROBOT_FIELDS}
-    sessions = trials["reward"].shape[1]
-    row["levels"] = levels[t] if levels is not None else np.empty((sessions, needs))
-    row["motivation"] = motivation[t] if motivation is not None else np.empty((sessions, needs))
+    row["levels"] = levels[t] if levels.ndim == 3 else levels
+    row["motivation"] = motivation[t] if motivation.ndim == 3 else motivation
     return row
 
 
@@ -295,12 +295,15 @@ def run_trials(robot: Robot, caregiver, on_step=None, record_levels: bool = True
     study, seed = robot.study, robot.seed
     n, steps, needs = len(robot.sessions), study.end.max_iterations, len(study.needs)
     trials, levels, motivation = _empty_record(steps, n, needs, robot.perceiver.needs_views, record_levels)
+    # Where the robot writes the levels and motivation of a trial that every session runs.
+    into_levels, into_motivation = ((levels, motivation) if levels is not None and motivation is not None
+                                    else (np.empty((n, needs)), np.empty((n, needs))))
     active = np.arange(n)
     for t in range(steps):
         if not len(active):
             _fill_the_rest(trials, t, robot.perceiver.needs_views)
             break
-        into = _robot_row(trials, levels, motivation, t, needs) if len(active) == n else None
+        into = _robot_row(trials, into_levels, into_motivation, t) if len(active) == n else None
         prompt = robot.prompt(active, into)
         objects, p_object = caregiver.draw(active, prompt.iteration, prompt.word, prompt.need)
         views, seeds = _views(robot, active, prompt.iteration, objects)
