@@ -1,11 +1,13 @@
 """The factorial analysis: Holm, exact permutation tests, the two-way ANOVA, the mixed logistic
 model, per-participant units, and the presets' reports."""
 
+import gc
 import json
 import math
 import shutil
 import subprocess
 import sys
+from contextlib import contextmanager
 from itertools import product
 from pathlib import Path
 
@@ -29,11 +31,23 @@ def test_holm_equals_statsmodels_and_leaves_nan_out_of_the_family():
     rows = rng.uniform(0, 0.2, (50, 6))
     rows[::7, 2] = np.nan
     adjusted = stats.holm_rows(rows)
-    for row, got in zip(rows, adjusted):
-        present = ~np.isnan(row)
-        expected = multipletests(row[present], method="holm")[1]
-        assert np.allclose(got[present], expected, atol=1e-12) and np.isnan(got[~present]).all()
-        assert np.array_equal(stats.holm(row), got, equal_nan=True)
+    with objects_frozen_for_the_collector():
+        for row, got in zip(rows, adjusted):
+            present = ~np.isnan(row)
+            expected = multipletests(row[present], method="holm")[1]
+            assert np.allclose(got[present], expected, atol=1e-12) and np.isnan(got[~present]).all()
+            assert np.array_equal(stats.holm(row), got, equal_nan=True)
+
+
+@contextmanager
+def objects_frozen_for_the_collector():
+    """statsmodels' Holm runs a full garbage collection on every call: in a test process that has
+    made millions of objects that is about a second each. Frozen objects are not scanned."""
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 # --------------------------------------------------------------------------- permutation tests
