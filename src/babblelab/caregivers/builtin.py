@@ -13,11 +13,16 @@ import numpy as np
 
 from babblelab import kernels
 from babblelab.caregivers.base import LAPSE, BatchCaregiver, Parameter
+from babblelab.memory import BlockPool, zeroed_tables
 from babblelab.mind.feedback import POSITIVE
 from babblelab.mind.rowwise import row_any, row_max, row_sum
 
 if TYPE_CHECKING:
     from babblelab.study.config import Study
+
+
+# The atp caregiver's traces of a big batch, kept for the next batch (``memory``).
+_TRACE_MEMORY = BlockPool()
 
 
 def softmax_weights(values: np.ndarray, beta) -> np.ndarray:
@@ -187,15 +192,20 @@ class ATPCaregiver(BatchCaregiver):
         # prospective tables keep the session axis last: each (outcome, object) entry is one
         # contiguous array over sessions, so the small sums over outcomes run column by column.
         # E keeps a (session, word) pair's outcomes together: a trial reads one cache line of it per row.
-        self.retrospective = np.zeros((n, self.n_words, self.n_objects))
-        self.expectancy = np.zeros((n * self.n_words, k))      # E[w, e] at (session, word) pairs
-        self.mediation = np.zeros((k, self.n_objects, n))      # M[e, o] per session
-        self.scale_r = np.ones(n)
-        self.scale_p = np.ones(n)
-        # Σ over words of each word's outcome identity E[w]/|E[w]| (scale-free), and how many
-        # words evoke an expectancy: the common identity Ī, kept up to date at each change of E.
-        self.identity_sum = np.zeros((k, n))
-        self.expecting = np.zeros(n)
+        real = np.dtype(np.float64)
+        traces = zeroed_tables(_TRACE_MEMORY, {
+            "retrospective": ((n, self.n_words, self.n_objects), real),
+            "expectancy": ((n * self.n_words, k), real),  # E[w, e] at (session, word) pairs
+            "mediation": ((k, self.n_objects, n), real),  # M[e, o] per session
+            "scale_r": ((n,), real), "scale_p": ((n,), real),
+            # Σ over words of each word's outcome identity E[w]/|E[w]| (scale-free), and how many
+            # words evoke an expectancy: the common identity Ī, kept up to date at each change of E.
+            "identity_sum": ((k, n), real), "expecting": ((n,), real)})
+        self.retrospective, self.expectancy, self.mediation = (traces["retrospective"], traces["expectancy"],
+                                                               traces["mediation"])
+        self.scale_r, self.scale_p = traces["scale_r"], traces["scale_p"]
+        self.scale_r[:] = self.scale_p[:] = 1.0
+        self.identity_sum, self.expecting = traces["identity_sum"], traces["expecting"]
         self._every_row = np.arange(n)
         self._session_values: dict[str, np.ndarray] = {}
 

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from babblelab import kernels
+from babblelab.memory import BlockPool, Layout, zeroed_tables
 from babblelab.mind import feedback, motivation, rng, words
 from babblelab.mind.perception import make_perceiver
 from babblelab.mind.perception.symbolic import SymbolicPerceiver
@@ -36,6 +37,7 @@ PROMPT_TYPES = {"iteration": np.int32, "need": np.int8, "ticks": np.int32, "word
                 "word_known": np.int8}
 REACTION_TYPES = {"reward": np.int8, "expression": np.int8, "satisfied_need": np.int8, "predicted_need": np.int8,
                   "mar": np.float64, "end_reason": np.int8}
+_STATE_MEMORY = BlockPool()
 _NO_KNOWN = np.zeros(0, dtype=PROMPT_TYPES["word_known"])  # the compiled prompt wrote word_known itself
 _NO_TABLE = np.zeros(0, dtype=np.int64)  # non-DOT: the compiled rules draw the expression instead
 
@@ -118,21 +120,33 @@ class Robot:
         self.positive_expression = feedback.positive_table(self.condition.feedback, study.needs, study.feedback.dot,
                                                            study.feedback.common)
         m = study.motivation
-        self.levels = motivation.initial_levels(self.seed, self.sessions, needs, m.initial_low, m.initial_high)
-        self.clock = np.zeros(n, dtype=np.int64)
-        self.values = words.WordValues.zeros(n, needs, len(self.vocabulary[0]), self.policy.initial_q)
-        self.iteration = np.zeros(n, dtype=np.int64)
-        # Trial by trial, then session: a batch's sessions are all at the same trial, so one step
-        # reads and writes one stretch of memory rather than a cache line per session.
-        self.reward_sums = np.zeros((study.end.max_iterations + 1, n))
-        self.fulfilled = np.zeros((n, needs), dtype=np.int64)
-        self.end_reason = np.zeros(n, dtype=np.int64)
-        self.pending_need = np.full(n, -1, dtype=np.int64)
-        self.pending_word = np.full(n, -1, dtype=np.int64)
+        state = zeroed_tables(_STATE_MEMORY, self._state_layout(n, needs, len(self.vocabulary[0])))
+        self.levels = state["levels"]
+        self.levels[:] = motivation.initial_levels(self.seed, self.sessions, needs, m.initial_low, m.initial_high)
+        self.clock = state["clock"]
+        state["q"][:] = self.policy.initial_q
+        self.values = words.WordValues(state["q"], state["pulls"], state["wins"])
+        self.iteration = state["iteration"]
+        self.reward_sums = state["reward_sums"]
+        self.fulfilled = state["fulfilled"]
+        self.end_reason = state["end_reason"]
+        self.pending_need, self.pending_word = state["pending_need"], state["pending_word"]
+        self.pending_need[:] = self.pending_word[:] = -1
         self.perceiver = make_perceiver(self.perception, study, self.sessions, self.seed)
         self.streams = rng.Streams(self.seed, self.sessions)
         if memory is not None:
             self._remember(memory)
+
+    def _state_layout(self, n: int, needs: int, vocabulary: int) -> Layout:
+        """The robots' per-session tables, kept together (``memory.zeroed_tables``)."""
+        by_word, count = (n, needs, vocabulary), np.dtype(np.int64)
+        return {"levels": ((n, needs), np.dtype(np.float64)), "clock": ((n,), count), "q": (by_word, np.dtype(np.float64)),
+                "pulls": (by_word, count), "wins": (by_word, count), "iteration": ((n,), count),
+                # Trial by trial, then session: a batch's sessions are all at the same trial, so one step
+                # reads and writes one stretch of memory rather than a cache line per session.
+                "reward_sums": ((self.study.end.max_iterations + 1, n), np.dtype(np.float64)),
+                "fulfilled": ((n, needs), count), "end_reason": ((n,), count), "pending_need": ((n,), count),
+                "pending_word": ((n,), count)}
 
     def _remember(self, memory: RobotMemory) -> None:
         """Start every row from ``memory`` (a programme's persistent robot)."""

@@ -6,9 +6,6 @@ at a time, so the simulator has no learning code of its own.
 
 from __future__ import annotations
 
-import mmap
-import threading
-import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -18,6 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from babblelab import kernels
+from babblelab.memory import BlockPool, carve, size_of
 from babblelab.session import events as ev
 from babblelab.session.engine import END_REASONS, PROMPT_TYPES, REACTION_TYPES, Robot
 from babblelab.session.events import Event
@@ -121,55 +119,7 @@ _FILLS = {name: np.nan if _FIELD_TYPES[name] == np.float64 else 0 if name in ("r
           for name in _TRIAL_FIELDS}
 
 
-class RecordMemory:
-    """Memory for the records of big batches, kept when a result is dropped and handed to the next
-    batch of the same size. Freed, a record's tens of MB went back to the kernel (glibc trims the
-    top of its heap), so every other batch of 10,000 sessions faulted about 5,500 pages in again:
-    12–20 ms of system time in a 100 ms batch. A block is reused only once no table of the result
-    it held is alive (its base array is gone); at most ``keep`` blocks are kept."""
-
-    SMALLEST = 1 << 22  # below 4 MB malloc keeps freed memory anyway
-
-    def __init__(self, keep: int = 2):
-        self.keep = keep
-        self._blocks: list[tuple[mmap.mmap, weakref.ref]] = []
-        self._lock = threading.Lock()  # batches may run in threads (a Dask worker's)
-
-    def take(self, nbytes: int) -> np.ndarray:
-        """``nbytes`` of memory as a uint8 array, unfilled."""
-        if nbytes < self.SMALLEST:
-            return np.empty(nbytes, dtype=np.uint8)
-        with self._lock:
-            free = [k for k, (_, user) in enumerate(self._blocks) if user() is None]
-            same = [k for k in free if len(self._blocks[k][0]) == nbytes]
-            if same:
-                return self._lend(same[0], self._blocks[same[0]][0])
-            if len(self._blocks) < self.keep:
-                self._blocks.append((_anonymous(nbytes), weakref.ref(_NOBODY)))
-                return self._lend(len(self._blocks) - 1, self._blocks[-1][0])
-            if free:  # a kept block of another size: this size is the one in use now
-                self._blocks[free[0]][0].close()
-                return self._lend(free[0], _anonymous(nbytes))
-        return np.frombuffer(_anonymous(nbytes), dtype=np.uint8)
-
-    def _lend(self, k: int, block: mmap.mmap) -> np.ndarray:
-        whole = np.frombuffer(block, dtype=np.uint8)  # every table carved from it keeps it as its base
-        self._blocks[k] = (block, weakref.ref(whole))
-        return whole
-
-
-def _anonymous(nbytes: int) -> mmap.mmap:
-    """Private anonymous memory in 2 MB pages where the system has them, as NumPy asks for its big
-    arrays: the first touch of 40 MB costs ~7 ms of system time that way, ~16 ms in 4 KB pages
-    (and ~20-55 ms as mmap's default, shared memory)."""
-    block = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
-    if hasattr(mmap, "MADV_HUGEPAGE"):
-        block.madvise(mmap.MADV_HUGEPAGE)
-    return block
-
-
-_NOBODY = np.empty(0)  # a weak reference to it stays alive: a block just made is not free before it is lent
-_RECORD_MEMORY = RecordMemory()
+_RECORD_MEMORY = BlockPool()
 
 
 def _empty_record(steps: int, n: int, needs: int, with_views: bool, record_levels: bool):
@@ -182,11 +132,7 @@ def _empty_record(steps: int, n: int, needs: int, with_views: bool, record_level
               for name in _TRIAL_FIELDS}
     if record_levels:
         shapes.update(levels=((steps, n, needs), np.dtype(np.float64)), motivation=((steps, n, needs), np.dtype(np.float64)))
-    sizes = {name: int(np.prod(shape)) * dtype.itemsize for name, (shape, dtype) in shapes.items()}
-    starts = np.cumsum([0] + [-(-size // 64) * 64 for size in sizes.values()])  # each table on its own cache lines
-    block = _RECORD_MEMORY.take(int(starts[-1]))
-    tables = {name: block[start:start + sizes[name]].view(dtype).reshape(shape)
-              for (name, (shape, dtype)), start in zip(shapes.items(), starts)}
+    tables = carve(_RECORD_MEMORY.take(size_of(shapes)), shapes)
     if not with_views:
         tables["view_seed"][...] = -1  # no views: every entry says "none"
     levels, motivation = tables.pop("levels", None), tables.pop("motivation", None)
