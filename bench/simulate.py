@@ -44,16 +44,26 @@ from babblelab.simulate.run import simulate
 from babblelab.simulate.stepwise import drive_session
 from babblelab.study import default_study
 
+# A process's first two batches of a size fault in the memory it keeps for the next ones (the
+# result still alive and the next one's: records, robot state, caregiver traces, in 2 MB pages,
+# for which the kernel may first compact memory): tens of ms of system time each, paid once.
+SETTLING_RUNS = 2
+
 
 def batched(study, sessions: int, repeats: int) -> dict:
-    """The simulator's own path (``simulate``: chunked batches), best CPU time of ``repeats``."""
-    best = None
-    for _ in range(repeats):
-        run, wall, cpu = _timed(lambda: simulate(study, "atp", ["dot"], sessions, seed=1, workers=1))
-        if best is None or cpu < best["cpu_seconds"]:
-            best = {"sessions": sessions, "iterations": run.iterations, "wall_seconds": wall, "cpu_seconds": cpu}
-    best["iterations_per_second"] = best["iterations"] / best["cpu_seconds"]
-    return best
+    """The simulator's own path (``simulate``: chunked batches), best CPU time of ``repeats``
+    after ``SETTLING_RUNS`` runs, reported apart; every repeat's CPU seconds and the median too."""
+    def run_once():
+        return _timed(lambda: simulate(study, "atp", ["dot"], sessions, seed=1, workers=1))
+
+    settling = [run_once()[2] for _ in range(SETTLING_RUNS)]
+    runs = [run_once() for _ in range(repeats)]
+    run, wall, cpu = min(runs, key=lambda timed: timed[2])
+    cpus = sorted(timed[2] for timed in runs)
+    return {"sessions": sessions, "iterations": run.iterations, "wall_seconds": wall, "cpu_seconds": cpu,
+            "iterations_per_second": run.iterations / cpu,
+            "median_iterations_per_second": run.iterations / cpus[len(cpus) // 2],
+            "cpu_seconds_of_repeats": [timed[2] for timed in runs], "settling_runs_cpu_seconds": settling}
 
 
 def as_the_command_runs(sessions: int, repeats: int) -> dict:
