@@ -278,12 +278,43 @@ def test_the_mixed_logit_of_a_few_hundred_participants_is_scipys_bfgs_fit() -> N
     assert quadratic.random_sd == pytest.approx(scipys.random_sd, abs=1e-7)
 
 
-def test_the_node_summed_elbo_gradient_is_statsmodels_gradient() -> None:
+def test_the_quadrature_sums_are_statsmodels_node_sums_to_the_bit(monkeypatch) -> None:
+    """The large-study ELBO and gradient weights, made in one blocked pass over the nodes, are the
+    sums statsmodels' per-node code makes (written out here as it writes them), bit for bit,
+    for predictors far on both sides of 0 and next to it."""
+    from statsmodels.genmod.bayes_mixed_glm import glw
+
+    from babblelab.stats import optimise
+
+    monkeypatch.setattr(optimise, "_QUADRATURE_BLOCK", 97)
+    rng = np.random.default_rng(8)
+    mean, sd = rng.normal(0, 6, 5000), np.exp(rng.normal(-0.5, 1.5, 5000))
+    mean[:50], sd[:50] = 0.0, 1e-300
+    expected_log, u_sum, r_sum = 0, 0, 0
+    for weight, node in glw:
+        z = 5 * node
+        predictor = mean + sd * z
+        expected_log = expected_log + weight * -np.log(1 + np.exp(predictor)) * np.exp(-(z**2) / 2)
+        sigmoid, positive = np.zeros_like(predictor), predictor > 0
+        sigmoid[positive] = 1 / (1 + np.exp(-predictor[positive]))
+        sigmoid[~positive] = np.exp(predictor[~positive]) / (1 + np.exp(predictor[~positive]))
+        u = -sigmoid * np.exp(-(z**2) / 2) / np.sqrt(2 * np.pi)
+        u_sum = u_sum + weight * u
+        r_sum = r_sum + (weight * z) * (u / sd)
+    for ours, reference in zip(optimise._quadrature_sums(mean, sd, 5, glw), (expected_log, u_sum, r_sum)):
+        assert np.array_equal(ours, reference)
+
+
+def test_the_node_summed_elbo_gradient_is_statsmodels_gradient(monkeypatch) -> None:
     """Large studies use a gradient that sums the quadrature nodes before its sparse products: at
-    any point it must equal statsmodels' own to rounding."""
+    any point it must equal statsmodels' own to rounding, and the ELBO made beside it must be
+    statsmodels' to the bit (the trials go through in several blocks here, the last one short)."""
     from statsmodels.genmod.bayes_mixed_glm import BinomialBayesMixedGLM
 
+    from babblelab.stats import optimise
     from babblelab.stats.optimise import summed_gradient_glm
+
+    monkeypatch.setattr(optimise, "_QUADRATURE_BLOCK", 40)
 
     rng = np.random.default_rng(5)
     table = pd.DataFrame({"participant": np.repeat([f"p{i:02d}" for i in range(12)], 8),
@@ -297,5 +328,12 @@ def test_the_node_summed_elbo_gradient_is_statsmodels_gradient() -> None:
     size = theirs.k_fep + theirs.k_vcp + theirs.k_vc
     for _ in range(3):
         mean, sd = rng.normal(0, 0.5, size), np.exp(rng.normal(-0.5, 0.3, size))
-        for mine, reference in zip(ours.vb_elbo_grad(mean, sd), theirs.vb_elbo_grad(mean, sd)):
-            assert np.max(np.abs(mine - reference)) <= 1e-12 * np.max(np.abs(reference))
+        assert ours.vb_elbo(mean, sd) == theirs.vb_elbo(mean, sd)
+        for _ in range(2):  # the second call is answered from the first's work
+            for mine, reference in zip(ours.vb_elbo_grad(mean, sd), theirs.vb_elbo_grad(mean, sd)):
+                assert np.max(np.abs(mine - reference)) <= 1e-12 * np.max(np.abs(reference))
+                np.multiply(mine, 2, out=mine)  # as fit_vb scales what it gets: the next call must not see it
+    sd[-1] = 1e200  # an infinite predictor variance: statsmodels' own code says what it gives
+    assert np.array_equal(ours.vb_elbo(mean, sd), theirs.vb_elbo(mean, sd), equal_nan=True)
+    for mine, reference in zip(ours.vb_elbo_grad(mean, sd), theirs.vb_elbo_grad(mean, sd)):
+        assert np.array_equal(mine, reference, equal_nan=True)

@@ -88,31 +88,94 @@ def _result(x, value, gradient, iterations: int, limit: int, status: int) -> Opt
 
 
 def summed_gradient_glm():
-    """statsmodels' BinomialBayesMixedGLM whose ELBO gradient sums the quadrature nodes first.
+    """statsmodels' BinomialBayesMixedGLM with the same ELBO and a cheaper gradient, both made in
+    one pass over the quadrature nodes.
 
-    statsmodels does a sparse product (and rebuilds a scaled sparse matrix) for every one of its
-    Gauss–Legendre nodes; each term is linear in the node's weights, so summing the per-trial
-    weights over the nodes first and multiplying once gives the same gradient up to rounding, with
-    a tenth of the sparse work. Built on call: statsmodels is imported only when a model is fitted."""
+    - The gradient sums the per-trial weights over the Gauss–Legendre nodes first and does each
+      sparse product once (statsmodels does one per node); each term is linear in the node's
+      weights, so this is statsmodels' gradient up to rounding.
+    - The optimisers ask for the ELBO and then its gradient at the same point, and both need the
+      same linear predictor and the same exponentials at every node: they are made once, and the
+      gradient is kept for the call that follows. Every value is made by the same floating-point
+      operations as before, so the ELBO is statsmodels' to the bit and a fit is the same fit.
+    Built on call: statsmodels is imported only when a model is fitted."""
     from statsmodels.genmod.bayes_mixed_glm import BinomialBayesMixedGLM, glw
 
     class SummedGradientGLM(BinomialBayesMixedGLM):
-        def vb_elbo_grad_base(self, h, tm, tv, fep_mean, vcp_mean, vc_mean, fep_sd, vcp_sd, vc_sd):
+        _last_point: tuple[bytes, bytes] | None = None
+
+        def vb_elbo(self, vb_mean, vb_sd):
+            return self._elbo_and_gradient(vb_mean, vb_sd)[0]
+
+        def vb_elbo_grad(self, vb_mean, vb_sd):
+            mean_grad, sd_grad = self._elbo_and_gradient(vb_mean, vb_sd)[1]
+            return mean_grad.copy(), sd_grad.copy()  # fit_vb scales the SD gradient in place
+
+        def _elbo_and_gradient(self, vb_mean, vb_sd):
+            point = (vb_mean.tobytes(), vb_sd.tobytes())
+            if self._last_point != point:
+                self._last_value = self._evaluate(vb_mean, vb_sd)
+                self._last_point = point
+            return self._last_value
+
+        def _evaluate(self, vb_mean, vb_sd):
             if not hasattr(self, "_transposed"):
                 self._transposed = (self.exog_vc.T.tocsr(), self.exog_vc2.T.tocsr(), self.exog**2)
             vc_t, vc2_t, exog2 = self._transposed
-            u_sum, r_sum = np.zeros_like(tm), np.zeros_like(tm)
-            for weight, node in glw:
-                z = self.rng * node
-                u = h(z) * np.exp(-(z**2) / 2) / np.sqrt(2 * np.pi)
-                u_sum += weight * u
-                r_sum += (weight * z) * (u / np.sqrt(tv))
+            fep_mean, vcp_mean, vc_mean = self._unpack(vb_mean)
+            fep_sd, vcp_sd, vc_sd = self._unpack(vb_sd)
+            mean = np.dot(self.exog, fep_mean) + self.exog_vc.dot(vc_mean)
+            variance = np.dot(exog2, fep_sd**2) + self.exog_vc2.dot(vc_sd**2)
+            if not (np.isfinite(mean).all() and np.isfinite(variance).all()):
+                # statsmodels' own code decides what trials with an infinite predictor give
+                return super().vb_elbo(vb_mean, vb_sd), super().vb_elbo_grad(vb_mean, vb_sd)
+            expected_log, u_sum, r_sum = _quadrature_sums(mean, np.sqrt(variance), self.rng, glw)
+            elbo = ((expected_log / _SQRT_2PI) * self.rng + self.endog * mean).sum()
+            elbo += self._elbo_common(fep_mean, fep_sd, vcp_mean, vcp_sd, vc_mean, vc_sd)
+            elbo = elbo + np.sum(np.log(fep_sd)) + np.sum(np.log(vcp_sd)) + np.sum(np.log(vc_sd))
             common = self._elbo_grad_common(fep_mean, fep_sd, vcp_mean, vcp_sd, vc_mean, vc_sd)
             fep_mean_grad = self.rng * (u_sum @ self.exog) + self.endog @ self.exog + common[0]
             vc_mean_grad = self.rng * (vc_t @ u_sum) + vc_t @ self.endog + common[4]
             fep_sd_grad = self.rng * (r_sum @ exog2) * fep_sd + common[1] + 1 / fep_sd
             vc_sd_grad = self.rng * (vc2_t @ r_sum) * vc_sd + common[5] + 1 / vc_sd
-            return (np.concatenate((fep_mean_grad, common[2], vc_mean_grad)),
-                    np.concatenate((fep_sd_grad, common[3] + 1 / vcp_sd, vc_sd_grad)))
+            return elbo, (np.concatenate((fep_mean_grad, common[2], vc_mean_grad)),
+                          np.concatenate((fep_sd_grad, common[3] + 1 / vcp_sd, vc_sd_grad)))
 
     return SummedGradientGLM
+
+
+_SQRT_2PI = np.sqrt(2 * np.pi)
+_QUADRATURE_BLOCK = 16384  # trials per pass: the node loop's dozen temporaries stay in cache
+
+
+def _quadrature_sums(mean, sd, half_width: float, nodes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per trial, over the Gauss–Legendre ``nodes`` (weight, position) on ±``half_width``: the
+    weighted E log(1 − σ) terms of the ELBO, and the weights of the mean and SD gradients.
+
+    The operations are statsmodels', in its order (``−log(1 + eᵗ)``; σ(t) as 1/(1 + e⁻ᵗ) where
+    t > 0 and eᵗ/(1 + eᵗ) elsewhere), so each value is the same to the bit; a negated product is
+    subtracted instead of added, which IEEE arithmetic rounds alike."""
+    expected_log, mean_weights, sd_weights = np.zeros(len(mean)), np.zeros(len(mean)), np.zeros(len(mean))
+    for start in range(0, len(mean), _QUADRATURE_BLOCK):
+        block = slice(start, start + _QUADRATURE_BLOCK)
+        _add_block(mean[block], sd[block], half_width, nodes,
+                   expected_log[block], mean_weights[block], sd_weights[block])
+    return expected_log, mean_weights, sd_weights
+
+
+def _add_block(mean, sd, half_width, nodes, expected_log, mean_weights, sd_weights) -> None:
+    predictor, exponential, one_plus, scratch, sigmoid = (np.empty(len(mean)) for _ in range(5))
+    for weight, position in nodes:
+        z = half_width * position
+        density = np.exp(-(z**2) / 2)
+        np.add(mean, np.multiply(sd, z, out=predictor), out=predictor)
+        np.add(1, np.exp(predictor, out=exponential), out=one_plus)
+        np.multiply(np.multiply(np.log(one_plus, out=scratch), weight, out=scratch), density, out=scratch)
+        np.subtract(expected_log, scratch, out=expected_log)
+        np.divide(1, np.add(1, np.exp(np.negative(predictor, out=scratch), out=scratch), out=scratch), out=scratch)
+        np.divide(exponential, one_plus, out=sigmoid)
+        np.copyto(sigmoid, scratch, where=predictor > 0)
+        np.divide(np.multiply(sigmoid, density, out=sigmoid), _SQRT_2PI, out=sigmoid)
+        np.subtract(mean_weights, np.multiply(sigmoid, weight, out=scratch), out=mean_weights)
+        np.multiply(np.divide(sigmoid, sd, out=sigmoid), weight * z, out=sigmoid)
+        np.subtract(sd_weights, sigmoid, out=sd_weights)
