@@ -62,14 +62,13 @@ def shifted_choice_values(retrospective, scale_r, scale_p, mediation, expectancy
 def learn(retrospective, expectancy, mediation, identity_sum, expecting, scale_r, scale_p, alpha, forgetting,
           prospective_forgetting, rows, word, objects, reward, expression):
     """A trial's forgetting, then every route's learning, in place (parameters: one value per session).
-    The prospective route learns from the cue at choice, made from the expectancies before the forgetting."""
+    The prospective route learns from the cue at choice, made from the expectancies before the forgetting.
+    Row by row: each row is its own session, so its forgetting and learning touch no other row's traces."""
     # Scratch rows, allocated once per call (an allocation per row would cost more than the rule).
     outcomes = mediation.shape[0]
     words = retrospective.shape[0] // len(scale_r)
     c, error, before, after = np.empty(outcomes), np.empty(mediation.shape[1]), np.empty(outcomes), np.empty(outcomes)
-    cue, folded = np.empty((outcomes, len(rows))), np.zeros(len(rows), dtype=np.bool_)
-    _forget(retrospective, expectancy, mediation, expecting, identity_sum, scale_r, scale_p, forgetting,
-            prospective_forgetting, rows, word, cue, folded)
+    cue = np.empty((outcomes, 1))
     for i in range(len(rows)):
         if i + AHEAD < len(rows):  # the traces a later row learns, asked for now
             ahead = rows[i + AHEAD] * words + word[i + AHEAD]
@@ -77,45 +76,46 @@ def learn(retrospective, expectancy, mediation, identity_sum, expecting, scale_r
             prefetch(expectancy, ahead * expectancy.shape[1])
         row = rows[i]
         pair = row * words + word[i]
+        scale_r[row] *= 1.0 - forgetting[row]
+        scale_p[row] *= 1.0 - prospective_forgetting[row]
+        if scale_r[row] < 1e-100:
+            _fold_retrospective(retrospective, scale_r, row, words)
+        folded = scale_p[row] < 1e-100
+        if folded:
+            _fold_prospective(expectancy, mediation, expecting, identity_sum, scale_p, row, pair, words, cue)
         _learn_retrospective(retrospective, scale_r[row], pair, objects[i], reward[i], alpha[row])
         won = alpha[row] if reward[i] > 0 else 0.0
         # A zero step adds only zeros, which leave every trace as it is (none is ever -0.0).
         if won != 0.0:
-            if not folded[i]:  # the forgetting left E as it was (only the scales moved): the cue at choice is the cue now
-                cue_at(expectancy, expecting, identity_sum, row, pair, cue, i)
-            _learn_prospective(mediation, cue, scale_p[row], i, row, objects[i], won, c, error)
+            if not folded:  # the forgetting left E as it was (only the scales moved): the cue at choice is the cue now
+                cue_at(expectancy, expecting, identity_sum, row, pair, cue, 0)
+            _learn_prospective(mediation, cue, scale_p[row], 0, row, objects[i], won, c, error)
             _learn_expectancy(expectancy, identity_sum, expecting, scale_p[row], row, pair, expression[i], won,
                               before, after)
 
 
 @step
-def _forget(retrospective, expectancy, mediation, expecting, identity_sum, scale_r, scale_p, forgetting,
-            prospective_forgetting, rows, word, cue, folded):
-    """Every row's decay through the stored scales, before any learning as in the NumPy rule; a
-    scale near underflow is folded back into its traces (a row whose E is folded keeps its cue
-    at choice in ``cue`` first, in the folded units, and is marked ``folded``). All rows in one loop: a step called
-    row by row with arrays and branches made numba count references (atomically) every row."""
-    words = retrospective.shape[0] // len(scale_r)
-    for i in range(len(rows)):
-        row = rows[i]
-        scale_r[row] *= 1.0 - forgetting[row]
-        scale_p[row] *= 1.0 - prospective_forgetting[row]
-        if scale_r[row] < 1e-100:
-            for pair in range(row * words, (row + 1) * words):
-                for o in range(retrospective.shape[1]):
-                    retrospective[pair, o] *= scale_r[row]
-            scale_r[row] = 1.0
-        if scale_p[row] < 1e-100:
-            cue_at(expectancy, expecting, identity_sum, row, row * words + word[i], cue, i)
-            for e in range(expectancy.shape[1]):  # into the units of the folded traces
-                cue[e, i] *= scale_p[row]
-            folded[i] = True
-            for e in range(expectancy.shape[1]):
-                for pair in range(row * words, (row + 1) * words):
-                    expectancy[pair, e] *= scale_p[row]
-                for o in range(mediation.shape[1]):
-                    mediation[e, o, row] *= scale_p[row]
-            scale_p[row] = 1.0
+def _fold_retrospective(retrospective, scale_r, row, words):
+    """A scale near underflow folded back into the row's retrospective traces."""
+    for pair in range(row * words, (row + 1) * words):
+        for o in range(retrospective.shape[1]):
+            retrospective[pair, o] *= scale_r[row]
+    scale_r[row] = 1.0
+
+
+@step
+def _fold_prospective(expectancy, mediation, expecting, identity_sum, scale_p, row, pair, words, cue):
+    """The prospective scale near underflow folded back into E and M; the row's cue at choice is
+    kept in ``cue`` first, in the folded units."""
+    cue_at(expectancy, expecting, identity_sum, row, pair, cue, 0)
+    for e in range(expectancy.shape[1]):
+        cue[e, 0] *= scale_p[row]
+    for e in range(expectancy.shape[1]):
+        for p in range(row * words, (row + 1) * words):
+            expectancy[p, e] *= scale_p[row]
+        for o in range(mediation.shape[1]):
+            mediation[e, o, row] *= scale_p[row]
+    scale_p[row] = 1.0
 
 
 @step
