@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import babblelab.tables.db_source  # noqa: F401  (registers the database URLs analyze takes)
 from babblelab import figures
 from babblelab.analysis.report import sections
 from babblelab.analysis.report.html import render_html
@@ -14,7 +13,25 @@ from babblelab.analysis.report.section import SectionInput
 from babblelab.analysis.report.tables import write_core_tables
 from babblelab.errors import UserError
 from babblelab.stats.scalar import DEFAULT_RESAMPLES
-from babblelab.tables.load import SAM_DIMENSIONS, StudyData, load_source, select_sessions
+from babblelab.tables.load import (
+    SAM_DIMENSIONS,
+    StudyData,
+    load_source,
+    looks_like_url,
+    register_source_loader,
+    select_sessions,
+)
+
+
+def _load_database(url: str, study: str | None) -> StudyData:
+    """A database URL's study. The store, SQLAlchemy and the password hasher load only here:
+    they are over half a second of every analysis of an export folder."""
+    from babblelab.tables.db_source import load_database
+
+    return load_database(url, study)
+
+
+register_source_loader(looks_like_url, _load_database)
 
 
 def analyze(
