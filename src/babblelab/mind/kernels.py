@@ -227,16 +227,14 @@ def consume_row(levels, row, need, amount):
 
 
 @step
-def expressions(reward, need, table, keys, rows, iteration, positives, out):
-    """``feedback.expressions`` into ``out``: sad (0) on failure; on success the need's expression
+def expression_row(reward, need, table, keys, row, iteration, positives):
+    """``feedback.expressions`` for one row: sad (0) on failure; on success the need's expression
     from ``table``, or (an empty table: non-DOT) one drawn from the feedback stream."""
-    for i in range(len(rows)):
-        if reward[i] <= 0:
-            out[i] = 0
-        elif len(table):
-            out[i] = table[need[i]]
-        else:
-            out[i] = 1 + min(np.int64(np.floor(uniform_at(keys, rows[i], iteration[i]) * positives)), positives - 1)
+    if reward <= 0:
+        return 0
+    if len(table):
+        return table[need]
+    return 1 + min(np.int64(np.floor(uniform_at(keys, row, iteration) * positives)), positives - 1)
 
 
 @kernel

@@ -15,7 +15,7 @@ from babblelab.kernels import kernel, prefetch, step
 from babblelab.mind.kernels import (
     consume_row,
     epsilon_greedy_row,
-    expressions,
+    expression_row,
     strongest_row,
     tie_pick,
     uniform_at,
@@ -82,10 +82,9 @@ def receive(rows, objects, affordance, perceived, from_perception, levels, satia
 
     Returns (iteration, reward, expression) per row, as int64 for the caregiver."""
     count = len(rows)
-    reward, expression, need = np.empty(count, np.int64), np.empty(count, np.int64), np.empty(count, np.int64)
-    n_out, reason = np.empty(count, np.int64), np.empty(count, np.int64)
-    # Pass by pass over the rows (each row is its own session, so the order across rows is free):
-    # a step called row by row with arrays and branches made numba count references every row.
+    reward, expression, n_out = np.empty(count, np.int64), np.empty(count, np.int64), np.empty(count, np.int64)
+    code, window, criterion, shortest, fulfilled_times, max_iterations = end_rule_of(end_rule)
+    # One pass over the rows (each row is its own session, so the order across rows is free).
     for i in range(count):
         if i + AHEAD < count:  # the word values a later row learns, asked for now
             later = rows[i + AHEAD]
@@ -94,21 +93,22 @@ def receive(rows, objects, affordance, perceived, from_perception, levels, satia
             prefetch(pulls, ahead)
             prefetch(wins, ahead)
         row = rows[i]
-        need[i], word = pending_need[row], pending_word[row]
+        need, word = pending_need[row], pending_word[row]
         satisfied_now, predicted_now = affordance[objects[i]], perceived[objects[i]]
         consume_row(levels, row, satisfied_now, satiation)
-        success = (predicted_now if from_perception else satisfied_now) == need[i]
+        success = (predicted_now if from_perception else satisfied_now) == need
         reward[i] = 1 if success else -1
         satisfied[i], predicted[i], reward_out[i] = satisfied_now, predicted_now, reward[i]
         if len(known):
-            known[i] = wins[row, need[i], word] > 0
-        update_row(q, pulls, wins, row, need[i], word, success, alpha, success_reward, failure_reward)
-    settle_rows(rows, need, reward, iteration, fulfilled, reward_sums, pending_need, pending_word, end_rule, n_out, mar,
-                reason)
-    expressions(reward, need, positive_table, feedback_keys, rows, n_out, positives, expression)
-    for i in range(count):
-        end_reason[rows[i]] = reason[i]
-        expression_out[i], reason_out[i] = expression[i], reason[i]
+            known[i] = wins[row, need, word] > 0
+        update_row(q, pulls, wins, row, need, word, success, alpha, success_reward, failure_reward)
+        n = count_outcome(row, need, reward[i], iteration, fulfilled, reward_sums, pending_need, pending_word)
+        n_out[i], mar[i] = n, running_mar(reward_sums, row, n, window)
+        least = least_fulfilled(fulfilled, row) if code == NEEDS_FULFILLED else 0
+        reason = end_reason_at(n, mar[i], least, code, window, criterion, shortest, fulfilled_times, max_iterations)
+        expression[i] = expression_row(reward[i], need, positive_table, feedback_keys, row, n_out[i], positives)
+        end_reason[row] = reason
+        expression_out[i], reason_out[i] = expression[i], reason
     return n_out, reward, expression
 
 
@@ -128,29 +128,58 @@ def settle(rows, need, reward, iteration, fulfilled, reward_sums, pending_need, 
 def settle_rows(rows, need, reward, iteration, fulfilled, reward_sums, pending_need, pending_word, end_rule, n_out, mar,
                 reason):
     """``settle`` into ``n_out``, ``mar`` and ``reason``."""
-    rule, window, criterion = np.int64(end_rule[0]), np.int64(end_rule[1]), end_rule[2]
-    shortest = max(np.int64(end_rule[3]), 1)
-    fulfilled_times, max_iterations = np.int64(end_rule[4]), np.int64(end_rule[5])
+    code, window, criterion, shortest, fulfilled_times, max_iterations = end_rule_of(end_rule)
     for i in range(len(rows)):
         row = rows[i]
-        n = iteration[row] + 1
-        if reward[i] > 0:
-            fulfilled[row, need[i]] += 1
-        reward_sums[n, row] = reward_sums[n - 1, row] + reward[i]
-        iteration[row] = n
-        pending_need[row] = -1
-        pending_word[row] = -1
-        start = max(n - window, 0)
-        mar[i] = (reward_sums[n, row] - reward_sums[start, row]) / (n - start)
-        n_out[i] = n
-        reason[i] = 0
-        if rule == CONVERGED and n >= shortest and n >= window and mar[i] >= criterion:
-            reason[i] = CONVERGED
-        elif rule == NEEDS_FULFILLED and n >= shortest:
-            least = fulfilled[row, 0]
-            for j in range(1, fulfilled.shape[1]):
-                least = min(least, fulfilled[row, j])
-            if least >= fulfilled_times:
-                reason[i] = NEEDS_FULFILLED
-        if reason[i] == 0 and n >= max_iterations:
-            reason[i] = MAX_ITERATIONS
+        n = count_outcome(row, need[i], reward[i], iteration, fulfilled, reward_sums, pending_need, pending_word)
+        n_out[i], mar[i] = n, running_mar(reward_sums, row, n, window)
+        least = least_fulfilled(fulfilled, row) if code == NEEDS_FULFILLED else 0
+        reason[i] = end_reason_at(n, mar[i], least, code, window, criterion, shortest, fulfilled_times, max_iterations)
+
+
+@step
+def end_rule_of(end_rule):
+    """(rule code, window, criterion, shortest session, fulfilled times, max iterations) of the
+    float array ``end_rule``, each in its own type."""
+    return (np.int64(end_rule[0]), np.int64(end_rule[1]), end_rule[2], max(np.int64(end_rule[3]), 1),
+            np.int64(end_rule[4]), np.int64(end_rule[5]))
+
+
+# The steps of settling a row. As one step taking the arrays and branching inside, called once
+# per row, it made ``receive`` 10 % slower (numba counted the arrays' references every row), so
+# the writes and the decisions are apart.
+@step
+def count_outcome(row, need, reward, iteration, fulfilled, reward_sums, pending_need, pending_word):
+    """Count session ``row``'s outcome and advance its iteration, in place; returns the iteration."""
+    n = iteration[row] + 1
+    fulfilled[row, need] += np.int64(reward > 0)
+    reward_sums[n, row] = reward_sums[n - 1, row] + reward
+    iteration[row] = n
+    pending_need[row] = -1
+    pending_word[row] = -1
+    return n
+
+
+@step
+def running_mar(reward_sums, row, n, window):
+    """The mean reward of session ``row``'s last ``window`` trials (fewer at first)."""
+    start = max(n - window, 0)
+    return (reward_sums[n, row] - reward_sums[start, row]) / (n - start)
+
+
+@step
+def least_fulfilled(fulfilled, row):
+    least = fulfilled[row, 0]
+    for j in range(1, fulfilled.shape[1]):
+        least = min(least, fulfilled[row, j])
+    return least
+
+
+@step
+def end_reason_at(n, mar, least, code, window, criterion, shortest, fulfilled_times, max_iterations):
+    """The end reason code after iteration ``n`` (0 while the session goes on)."""
+    if code == CONVERGED and n >= shortest and n >= window and mar >= criterion:
+        return CONVERGED
+    if code == NEEDS_FULFILLED and n >= shortest and least >= fulfilled_times:
+        return NEEDS_FULFILLED
+    return MAX_ITERATIONS if n >= max_iterations else 0
