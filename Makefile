@@ -20,7 +20,8 @@ install: $(STAMP)
 $(STAMP): requirements.lock pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --disable-pip-version-check -r requirements.lock
-	$(BIN)/pip install --quiet --disable-pip-version-check --no-deps -e .
+	@# No build isolation: the build uses the setuptools and wheel pinned in requirements.lock, not the newest ones.
+	$(BIN)/pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
 	@# The batch engine's compiled rules build on first use (about 5 s of CPU) and are cached in
 	@# the venv: build them here, so the first simulation or demo is not the one that waits
 	@# (2,000 sessions a condition, so batches still run compiled after sessions end).
