@@ -17,9 +17,12 @@ run: install web
 
 install: $(STAMP)
 
-$(STAMP): requirements.lock pyproject.toml
+# pip itself comes first, at its pinned version: --build-constraint (pinned build tools) needs pip >= 25.3.
+PIP_PINNED = $$(grep '^pip==' $(1))
+$(STAMP): requirements.lock requirements-build.lock pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --disable-pip-version-check -r requirements.lock
+	$(BIN)/pip install --quiet --disable-pip-version-check $(call PIP_PINNED,requirements.lock)
+	$(BIN)/pip install --quiet --disable-pip-version-check --build-constraint requirements-build.lock -r requirements.lock
 	@# No build isolation: the build uses the setuptools and wheel pinned in requirements.lock, not the newest ones.
 	$(BIN)/pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
 	@# The batch engine's compiled rules build on first use (about 5 s of CPU) and are cached in
@@ -49,8 +52,8 @@ system-deps:
 
 # The Reachy Mini SDK in its own environment (it pins numpy, protobuf and mujoco of its own).
 # Its PyGObject and pycairo build from source (a C compiler, pkg-config) against these Debian packages; unshare and ip
-# put the simulated daemon in a private network namespace. Built wheels are kept in
-# var/reachy-wheels, so a second install builds nothing.
+# put the simulated daemon in a private network namespace. Their build tools are pinned in
+# requirements-build.lock. Built wheels are kept in var/reachy-wheels, so a second install builds nothing.
 REACHY_VENV := .venv-reachy
 REACHY_STAMP := $(REACHY_VENV)/.installed
 REACHY_WHEELS := var/reachy-wheels
@@ -62,12 +65,13 @@ reachy-system-deps:
 	@missing=""; for package in $(REACHY_DEBIAN); do dpkg -s $$package >/dev/null 2>&1 || missing="$$missing $$package"; done; \
 	if [ -n "$$missing" ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; fi
 
-$(REACHY_STAMP): requirements-reachy.lock
+$(REACHY_STAMP): requirements-reachy.lock requirements-build.lock
 	$(MAKE) --no-print-directory reachy-system-deps
 	$(PYTHON) -m venv $(REACHY_VENV)
 	@mkdir -p $(REACHY_WHEELS)
+	$(REACHY_VENV)/bin/pip install --quiet --disable-pip-version-check $(call PIP_PINNED,requirements-reachy.lock)
 	$(REACHY_VENV)/bin/pip wheel --quiet --disable-pip-version-check --find-links $(REACHY_WHEELS) \
-		--wheel-dir $(REACHY_WHEELS) -r requirements-reachy.lock
+		--build-constraint requirements-build.lock --wheel-dir $(REACHY_WHEELS) -r requirements-reachy.lock
 	$(REACHY_VENV)/bin/pip install --quiet --disable-pip-version-check --no-index --find-links $(REACHY_WHEELS) \
 		-r requirements-reachy.lock
 	touch $@
