@@ -214,41 +214,67 @@ def _read_table(folder: Path, name: str, contract: tuple[str, ...]) -> pd.DataFr
 
 def _typed(table: pd.DataFrame, name: str) -> pd.DataFrame:
     table = table.copy()
-    for column in table.columns:  # text cells come back without the spreadsheet-safety mark
-        if column not in _NUMBERS[name] and column not in _FLAGS:
-            table[column] = table[column].map(read_cell)
-    for column in _NUMBERS[name]:
-        if column in table.columns:
+    for column in table.columns:
+        if column in _NUMBERS[name]:
             table[column] = _numbers(table[column], name, column)
-    for column in _FLAGS:
-        if column in table.columns:
+        elif column in _FLAGS:
             table[column] = _flags(table[column], name, column)
-    for column in ("feedback", "condition", "policy"):
-        if column in table.columns:
-            table[column] = table[column].str.strip()
-    table["feedback"] = table["feedback"].str.lower()
+        else:
+            table[column] = _text(table[column])
     return table
 
 
+def _text(column: pd.Series) -> pd.Series:
+    """Text cells without the spreadsheet-safety mark; the design's labels also without padding
+    (and feedback in lower case)."""
+    cells = _Distinct(column)
+    text = cells.values.map(read_cell)
+    if column.name in ("feedback", "condition", "policy"):
+        text = text.str.strip()
+    return cells.spread(text.str.lower() if column.name == "feedback" else text)
+
+
+class _Distinct:
+    """A column as its distinct cells (``values``, in order of appearance) and each row's code.
+
+    Each conversion depends on a cell's text alone, and an export's columns repeat a few values
+    over many rows: converting each distinct cell once gives every row the same value."""
+
+    def __init__(self, column: pd.Series):
+        codes, distinct = pd.factorize(column.to_numpy(dtype=object), use_na_sentinel=False)
+        self.column, self.codes, self.values = column, codes, pd.Series(distinct, dtype=object)
+
+    def spread(self, converted: pd.Series) -> pd.Series:
+        """Each row's converted cell, from one per distinct cell."""
+        return pd.Series(converted.to_numpy()[self.codes], index=self.column.index, name=self.column.name)
+
+    def first_row(self, wrong: pd.Series) -> tuple[int, int]:
+        """(row label, distinct index) of the first row whose cell is ``wrong``."""
+        position = int(wrong.to_numpy()[self.codes].argmax())
+        return int(self.column.index[position]), int(self.codes[position])
+
+
 def _numbers(column: pd.Series, name: str, label: str) -> pd.Series:
-    text = column.str.strip()
-    cells = text.where(text != "")
-    bad = pd.to_numeric(cells, errors="coerce").isna() & (text != "")
+    cells = _Distinct(column)
+    text = cells.values.str.strip()
+    numbers = text.where(text != "")
+    bad = pd.to_numeric(numbers, errors="coerce").isna() & (text != "")
     if bad.any():
-        row = int(bad.idxmax())
-        raise UserError(f"{name}, column {label}, row {row + 2}: {text[row]!r} is not a number")
+        row, which = cells.first_row(bad)
+        raise UserError(f"{name}, column {label}, row {row + 2}: {text[which]!r} is not a number")
     # Parsed by float(), not pd.to_numeric: its fast parser can be one ulp off (2.3333333333333335
     # → 2.333333333333333), so exported values would not read back exactly and bootstrap ties shift.
-    return cells.astype(float)
+    return cells.spread(numbers.astype(float))
 
 
 def _flags(column: pd.Series, name: str, label: str) -> pd.Series:
-    text = column.str.strip().str.lower()
+    cells = _Distinct(column)
+    text = cells.values.str.strip().str.lower()
     bad = ~text.isin(_TRUE | _FALSE | {""})
     if bad.any():
-        row = int(bad.idxmax())
-        raise UserError(f"{name}, column {label}, row {row + 2}: {column[row]!r} is not true or false")
-    return text.isin(_TRUE)
+        row, which = cells.first_row(bad)
+        raise UserError(f"{name}, column {label}, row {row + 2}: {cells.values[which]!r} is not true or false")
+    return cells.spread(text.isin(_TRUE))
 
 
 def _version_order(text: str) -> tuple[int, str]:
