@@ -120,8 +120,11 @@ def summed_gradient_glm():
 
         def _evaluate(self, vb_mean, vb_sd):
             if not hasattr(self, "_transposed"):
-                self._transposed = (self.exog_vc.T.tocsr(), self.exog_vc2.T.tocsr(), self.exog**2)
-            vc_t, vc2_t, exog2 = self._transposed
+                vc_t = self.exog_vc.T.tocsr()
+                # the outcome's products are the same at every point: made once, by the same operations
+                self._transposed = (vc_t, self.exog_vc2.T.tocsr(), self.exog**2, self.endog @ self.exog,
+                                    vc_t @ self.endog)
+            vc_t, vc2_t, exog2, endog_fixed, endog_random = self._transposed
             fep_mean, vcp_mean, vc_mean = self._unpack(vb_mean)
             fep_sd, vcp_sd, vc_sd = self._unpack(vb_sd)
             mean = np.dot(self.exog, fep_mean) + self.exog_vc.dot(vc_mean)
@@ -134,8 +137,8 @@ def summed_gradient_glm():
             elbo += self._elbo_common(fep_mean, fep_sd, vcp_mean, vcp_sd, vc_mean, vc_sd)
             elbo = elbo + np.sum(np.log(fep_sd)) + np.sum(np.log(vcp_sd)) + np.sum(np.log(vc_sd))
             common = self._elbo_grad_common(fep_mean, fep_sd, vcp_mean, vcp_sd, vc_mean, vc_sd)
-            fep_mean_grad = self.rng * (u_sum @ self.exog) + self.endog @ self.exog + common[0]
-            vc_mean_grad = self.rng * (vc_t @ u_sum) + vc_t @ self.endog + common[4]
+            fep_mean_grad = self.rng * (u_sum @ self.exog) + endog_fixed + common[0]
+            vc_mean_grad = self.rng * (vc_t @ u_sum) + endog_random + common[4]
             fep_sd_grad = self.rng * (r_sum @ exog2) * fep_sd + common[1] + 1 / fep_sd
             vc_sd_grad = self.rng * (vc2_t @ r_sum) * vc_sd + common[5] + 1 / vc_sd
             return elbo, (np.concatenate((fep_mean_grad, common[2], vc_mean_grad)),
