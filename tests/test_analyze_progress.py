@@ -63,3 +63,39 @@ def test_an_out_folder_that_cannot_be_made_is_named_as_bad_input(capsys, tmp_pat
     assert main(["analyze", str(FIXTURE), "--out", str(blocker / "report"), "--no-progress"]) == 2
     error = capsys.readouterr().err
     assert error.startswith(f"babblelab: error: cannot use {blocker}") and "internal error" not in error
+
+
+def test_a_step_shows_how_far_it_has_got_and_its_time_replaces_that(monkeypatch):
+    terminal = Terminal()
+    monkeypatch.setattr(sys, "stderr", terminal)
+    monkeypatch.setattr(simulate_cli, "_STATUS_INTERVAL", 0.0)
+    with simulate_cli.stage("fitting", enabled=True) as show:
+        show("evaluation 9")
+        show("evaluation 10")
+    written = terminal.getvalue()
+    assert written.startswith("fitting …\rfitting … evaluation 9\rfitting … evaluation 10\rfitting … ")
+    assert re.fullmatch(r"\d+\.\d s *\n", written.rsplit("… ", 1)[1])
+    assert len(written.rsplit("\r", 1)[1]) >= len("fitting … evaluation 10")  # nothing of the status is left
+    for stream, enabled in ((io.StringIO(), True), (Terminal(), False)):
+        monkeypatch.setattr(sys, "stderr", stream)
+        with simulate_cli.stage("fitting", enabled) as show:
+            show("evaluation 1")
+        assert stream.getvalue() == ""
+
+
+def test_the_large_study_fit_counts_its_evaluations():
+    import numpy as np
+    import pandas as pd
+
+    from babblelab.stats import scalar
+
+    rng = np.random.default_rng(4)
+    trials = pd.DataFrame({"participant": np.repeat([f"p{i:02d}" for i in range(20)], 6),
+                           "iteration": np.tile(np.arange(1, 7), 20), "feedback": np.repeat(rng.choice([-0.5, 0.5], 20), 6),
+                           "rewarded": rng.integers(0, 2, 120).astype(float)})
+    heard: list[str] = []
+    scalar.mixed_logit(trials, ["feedback"], dense_bfgs_limit=0, progress=heard.append)
+    assert heard[:3] == ["evaluation 1", "evaluation 2", "evaluation 3"] and len(heard) > 3
+    quiet: list[str] = []
+    scalar.mixed_logit(trials, ["feedback"], progress=quiet.append)  # statsmodels' own small-study fit
+    assert quiet == []

@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict
 from typing import Any
 
@@ -89,8 +90,10 @@ def model_trials(trials: pd.DataFrame, sessions: pd.DataFrame) -> tuple[pd.DataF
     return table, (["feedback", "policy"] if codes else ["feedback"])
 
 
-def factorial_model(trials: pd.DataFrame, sessions: pd.DataFrame, seed: int = 0) -> dict:
-    """stats.json ``factorial``: the trial-level model, its coding and its terms."""
+def factorial_model(trials: pd.DataFrame, sessions: pd.DataFrame, seed: int = 0,
+                    progress: Callable[[str], None] | None = None) -> dict:
+    """stats.json ``factorial``: the trial-level model, its coding and its terms; ``progress``
+    hears how far the fit has got (see stats.mixed_logit)."""
     policies = sorted(set(sessions["policy"]))
     codes = policy_codes(policies)
     table, factors = model_trials(trials, sessions)
@@ -107,7 +110,7 @@ def factorial_model(trials: pd.DataFrame, sessions: pd.DataFrame, seed: int = 0)
         block["warnings"].append("the model needs DOT and non-DOT trials with both outcomes; not fitted")
         return block
     try:
-        fit = stats.mixed_logit(table, factors, seed)
+        fit = stats.mixed_logit(table, factors, seed, progress=progress)
     except (ValueError, np.linalg.LinAlgError) as error:  # a design the library cannot fit
         block["warnings"].append(f"the model could not be fitted: {error}")
         return block

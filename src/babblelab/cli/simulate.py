@@ -129,16 +129,37 @@ def progress_bar(total: int, enabled: bool, unit: str = "session", desc: str = "
 
 @contextmanager
 def stage(what: str, enabled: bool):
-    """One line on the terminal while a step without a count runs: "summarising … 1.2 s"."""
+    """One line on the terminal while a step without a count runs: "summarising … 1.2 s".
+
+    Yields ``show(status)``: the step may put how far it has got at the line's end ("… evaluation
+    312") while it runs, at most a few times a second; the time replaces it at the end."""
     if not enabled or not sys.stderr.isatty():
-        yield
+        yield _show_nothing
         return
     started = time.perf_counter()
     print(f"{what} …", end="", file=sys.stderr, flush=True)
+    status_width, status_at = 0, started
+
+    def show(status: str) -> None:
+        nonlocal status_width, status_at
+        now = time.perf_counter()
+        if now - status_at >= _STATUS_INTERVAL:
+            print(f"\r{what} … {status}", end="", file=sys.stderr, flush=True)
+            status_width, status_at = max(status_width, len(status)), now
+
     try:
-        yield
+        yield show
     finally:
-        print(f" {time.perf_counter() - started:.1f} s", file=sys.stderr, flush=True)
+        elapsed = f"{time.perf_counter() - started:.1f} s"
+        ending = f"\r{what} … {elapsed.ljust(status_width)}" if status_width else f" {elapsed}"
+        print(ending, file=sys.stderr, flush=True)
+
+
+_STATUS_INTERVAL = 0.25  # seconds between two updates of a step's status on the terminal
+
+
+def _show_nothing(status: str) -> None:
+    """The status of a step whose line is not shown."""
 
 
 def run(args) -> int:

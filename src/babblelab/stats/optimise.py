@@ -103,6 +103,8 @@ def summed_gradient_glm():
 
     class SummedGradientGLM(BinomialBayesMixedGLM):
         _last_point: tuple[bytes, bytes] | None = None
+        evaluations = 0
+        after_evaluation: Callable[[int], None] | None = None  # hears the count after each new point
 
         def vb_elbo(self, vb_mean, vb_sd):
             return self._elbo_and_gradient(vb_mean, vb_sd)[0]
@@ -116,6 +118,9 @@ def summed_gradient_glm():
             if self._last_point != point:
                 self._last_value = self._evaluate(vb_mean, vb_sd)
                 self._last_point = point
+                self.evaluations += 1
+                if self.after_evaluation is not None:
+                    self.after_evaluation(self.evaluations)
             return self._last_value
 
         def _evaluate(self, vb_mean, vb_sd):

@@ -733,14 +733,15 @@ def mixed_logit_formula(factors: Sequence[str]) -> str:
 
 
 def mixed_logit(trials, factors: Sequence[str], seed: int = 0, bfgs_limit: int = 500,
-                dense_bfgs_limit: int = 50) -> MixedLogit:
+                dense_bfgs_limit: int = 50, progress: Callable[[str], None] | None = None) -> MixedLogit:
     """Trial-level mixed-effects logistic regression of ``rewarded`` (0/1) on the ``factors``
     (columns already coded −½/+½), their product with ``iteration`` (centred, per 10 trials), and
     a random intercept and iteration slope per ``participant``. ``seed`` draws the optimiser's
     starting SDs; rows are sorted first, so the result does not depend on their order. The
     variational optimiser is BFGS: SciPy's up to ``dense_bfgs_limit`` participants, beyond that
     the same BFGS with an O(n²) update (:mod:`babblelab.stats.optimise`), and beyond
-    ``bfgs_limit`` participants L-BFGS-B."""
+    ``bfgs_limit`` participants L-BFGS-B. Past ``dense_bfgs_limit``, ``progress`` hears after each
+    evaluation of the objective how many there have been ("evaluation 312")."""
     from scipy import stats as sps
     from statsmodels.genmod.bayes_mixed_glm import BinomialBayesMixedGLM
 
@@ -761,6 +762,8 @@ def mixed_logit(trials, factors: Sequence[str], seed: int = 0, bfgs_limit: int =
     model_class = BinomialBayesMixedGLM if method == "BFGS" else summed_gradient_glm()
     model = model_class(*_fixed_design(fixed, table), _participant_design(table), np.repeat([0, 1], participants),
                         vcp_p=1, fe_p=2, vcp_names=list(random))
+    if progress is not None and method != "BFGS":
+        model.after_evaluation = lambda count: progress(f"evaluation {count:,}")
     with np.errstate(all="ignore"), _one_blas_thread_unless(method == "BFGS"):
         fit = model.fit_vb(fit_method=method, rng=np.random.default_rng(seed))
     terms = []

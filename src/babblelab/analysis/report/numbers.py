@@ -43,8 +43,8 @@ def core_numbers(data: StudyData, *, seed: int, n_resamples: int, include_pilot:
                  stage: Stage = silent) -> dict:
     """Every block of stats.json that each study has (the optional sections add theirs after)."""
     sessions = data.sessions
-    with stage(f"fitting the trial-level model ({factorial.participant_ids(sessions).nunique():,} participants)"):
-        model = factorial.factorial_model(data.trials, sessions, seed)
+    with stage(f"fitting the trial-level model ({factorial.participant_ids(sessions).nunique():,} participants)") as show:
+        model = factorial.factorial_model(data.trials, sessions, seed, progress=show)
     with stage("tests, intervals and curves"):
         return _blocks_around(data, model, seed, n_resamples, include_pilot, warnings)
 
