@@ -281,9 +281,10 @@ def test_the_mixed_logit_of_a_few_hundred_participants_is_scipys_bfgs_fit() -> N
 def test_the_quadrature_sums_are_statsmodels_node_sums_to_the_bit(monkeypatch) -> None:
     """The large-study ELBO and gradient weights, made in one blocked pass over the nodes, are the
     sums statsmodels' per-node code makes (written out here as it writes them), bit for bit,
-    for predictors far on both sides of 0 and next to it."""
+    for predictors far on both sides of 0 and next to it, in NumPy and compiled."""
     from statsmodels.genmod.bayes_mixed_glm import glw
 
+    from babblelab import kernels
     from babblelab.stats import optimise
 
     monkeypatch.setattr(optimise, "_QUADRATURE_BLOCK", 97)
@@ -301,8 +302,10 @@ def test_the_quadrature_sums_are_statsmodels_node_sums_to_the_bit(monkeypatch) -
         u = -sigmoid * np.exp(-(z**2) / 2) / np.sqrt(2 * np.pi)
         u_sum = u_sum + weight * u
         r_sum = r_sum + (weight * z) * (u / sd)
-    for ours, reference in zip(optimise._quadrature_sums(mean, sd, 5, glw), (expected_log, u_sum, r_sum)):
-        assert np.array_equal(ours, reference)
+    for compiled in (False, True):  # blocks of 97 trials: NumPy unless told otherwise
+        with kernels.using(compiled):
+            for ours, reference in zip(optimise._quadrature_sums(mean, sd, 5, glw), (expected_log, u_sum, r_sum)):
+                assert np.array_equal(ours, reference)
 
 
 def test_the_node_summed_elbo_gradient_is_statsmodels_gradient(monkeypatch) -> None:

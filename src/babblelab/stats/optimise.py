@@ -16,6 +16,9 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 from scipy.optimize._optimize import _line_search_wolfe12, _LineSearchError
 
+from babblelab import kernels
+from babblelab.kernels import kernel
+
 # SciPy's own fallback when yᵀs is exactly 0 (a step that taught nothing about curvature).
 _RHO_WHEN_FLAT = 1000.0
 
@@ -138,7 +141,7 @@ def summed_gradient_glm():
                 # statsmodels' own code decides what trials with an infinite predictor give
                 return super().vb_elbo(vb_mean, vb_sd), super().vb_elbo_grad(vb_mean, vb_sd)
             expected_log, u_sum, r_sum = _quadrature_sums(mean, np.sqrt(variance), self.rng, glw)
-            elbo = ((expected_log / _SQRT_2PI) * self.rng + self.endog * mean).sum()
+            elbo = ((expected_log / SQRT_2PI) * self.rng + self.endog * mean).sum()
             elbo += self._elbo_common(fep_mean, fep_sd, vcp_mean, vcp_sd, vc_mean, vc_sd)
             elbo = elbo + np.sum(np.log(fep_sd)) + np.sum(np.log(vcp_sd)) + np.sum(np.log(vc_sd))
             common = self._elbo_grad_common(fep_mean, fep_sd, vcp_mean, vcp_sd, vc_mean, vc_sd)
@@ -152,7 +155,7 @@ def summed_gradient_glm():
     return SummedGradientGLM
 
 
-_SQRT_2PI = np.sqrt(2 * np.pi)
+SQRT_2PI = np.sqrt(2 * np.pi)
 _QUADRATURE_BLOCK = 16384  # trials per pass: the node loop's dozen temporaries stay in cache
 
 
@@ -172,6 +175,50 @@ def _quadrature_sums(mean, sd, half_width: float, nodes) -> tuple[np.ndarray, np
 
 
 def _add_block(mean, sd, half_width, nodes, expected_log, mean_weights, sd_weights) -> None:
+    """One block's share of :func:`_quadrature_sums`: compiled when numba runs (NumPy makes the
+    exponentials and logarithms either way, so both give the same bits), else in NumPy."""
+    if kernels.on(len(mean)):
+        _add_block_compiled(mean, sd, half_width, nodes, expected_log, mean_weights, sd_weights)
+    else:
+        _add_block_numpy(mean, sd, half_width, nodes, expected_log, mean_weights, sd_weights)
+
+
+def _add_block_compiled(mean, sd, half_width, nodes, expected_log, mean_weights, sd_weights) -> None:
+    predictor, negated, exponential, exponential_of_negated, one_plus, log_one_plus = (
+        np.empty(len(mean)) for _ in range(6))
+    for weight, position in nodes:
+        z = half_width * position
+        _predictors(mean, sd, z, predictor, negated)
+        np.add(1, np.exp(predictor, out=exponential), out=one_plus)
+        np.log(one_plus, out=log_one_plus)
+        np.exp(negated, out=exponential_of_negated)
+        _add_node(predictor, exponential, exponential_of_negated, one_plus, log_one_plus, sd, weight,
+                  np.exp(-(z**2) / 2), weight * z, expected_log, mean_weights, sd_weights)
+
+
+@kernel
+def _predictors(mean, sd, z, predictor, negated):
+    for i in range(len(mean)):
+        predictor[i] = mean[i] + sd[i] * z
+        negated[i] = -predictor[i]
+
+
+@kernel
+def _add_node(predictor, exponential, exponential_of_negated, one_plus, log_one_plus, sd, weight, density, weight_z,
+              expected_log, mean_weights, sd_weights):
+    """The NumPy block's operations after the exponentials, one trial at a time, in its order."""
+    for i in range(len(predictor)):
+        expected_log[i] -= (log_one_plus[i] * weight) * density
+        if predictor[i] > 0:
+            sigmoid = 1 / (1 + exponential_of_negated[i])
+        else:
+            sigmoid = exponential[i] / one_plus[i]
+        sigmoid = (sigmoid * density) / SQRT_2PI
+        mean_weights[i] -= sigmoid * weight
+        sd_weights[i] -= (sigmoid / sd[i]) * weight_z
+
+
+def _add_block_numpy(mean, sd, half_width, nodes, expected_log, mean_weights, sd_weights) -> None:
     predictor, exponential, one_plus, scratch, sigmoid = (np.empty(len(mean)) for _ in range(5))
     for weight, position in nodes:
         z = half_width * position
@@ -183,7 +230,7 @@ def _add_block(mean, sd, half_width, nodes, expected_log, mean_weights, sd_weigh
         np.divide(1, np.add(1, np.exp(np.negative(predictor, out=scratch), out=scratch), out=scratch), out=scratch)
         np.divide(exponential, one_plus, out=sigmoid)
         np.copyto(sigmoid, scratch, where=predictor > 0)
-        np.divide(np.multiply(sigmoid, density, out=sigmoid), _SQRT_2PI, out=sigmoid)
+        np.divide(np.multiply(sigmoid, density, out=sigmoid), SQRT_2PI, out=sigmoid)
         np.subtract(mean_weights, np.multiply(sigmoid, weight, out=scratch), out=mean_weights)
         np.multiply(np.divide(sigmoid, sd, out=sigmoid), weight * z, out=sigmoid)
         np.subtract(sd_weights, sigmoid, out=sd_weights)
