@@ -53,16 +53,17 @@ SETTLING_RUNS = 2
 def batched(study, sessions: int, repeats: int) -> dict:
     """The simulator's own path (``simulate``: chunked batches), best CPU time of ``repeats``
     after ``SETTLING_RUNS`` runs, reported apart; every repeat's CPU seconds and the median too."""
-    def run_once():
-        return _timed(lambda: simulate(study, "atp", ["dot"], sessions, seed=1, workers=1))
+    def run_once() -> tuple[int, float, float]:
+        # Only the figures are kept: a run kept alive keeps its record's memory from the next runs.
+        run, wall, cpu = _timed(lambda: simulate(study, "atp", ["dot"], sessions, seed=1, workers=1))
+        return run.iterations, wall, cpu
 
     settling = [run_once()[2] for _ in range(SETTLING_RUNS)]
     runs = [run_once() for _ in range(repeats)]
-    run, wall, cpu = min(runs, key=lambda timed: timed[2])
+    iterations, wall, cpu = min(runs, key=lambda timed: timed[2])
     cpus = sorted(timed[2] for timed in runs)
-    return {"sessions": sessions, "iterations": run.iterations, "wall_seconds": wall, "cpu_seconds": cpu,
-            "iterations_per_second": run.iterations / cpu,
-            "median_iterations_per_second": run.iterations / cpus[len(cpus) // 2],
+    return {"sessions": sessions, "iterations": iterations, "wall_seconds": wall, "cpu_seconds": cpu,
+            "iterations_per_second": iterations / cpu, "median_iterations_per_second": iterations / cpus[len(cpus) // 2],
             "cpu_seconds_of_repeats": [timed[2] for timed in runs], "settling_runs_cpu_seconds": settling}
 
 

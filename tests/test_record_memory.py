@@ -4,8 +4,11 @@ lent again, never while a table carved from it lives, and a lent block starts as
 from __future__ import annotations
 
 import gc
+import mmap
+import os
 
 import numpy as np
+import pytest
 
 from babblelab import memory
 from babblelab.caregivers import builtin, load_caregiver
@@ -117,3 +120,26 @@ def test_a_robot_and_caregiver_on_lent_state_memory_start_as_on_numpy_s_own(monk
     assert address(plain[0].values.q) not in starts
     for on_lent, on_numpy in zip(_state(*lent), _state(*plain)):
         assert on_lent.dtype == on_numpy.dtype and on_lent.tobytes() == on_numpy.tobytes()
+
+
+def _advised_for_huge_pages(array: np.ndarray) -> bool:
+    """Whether the mapping holding ``array`` is advised for 2 MB pages (VmFlags "hg" in smaps)."""
+    start, inside = address(array), False
+    with open("/proc/self/smaps") as smaps:
+        for line in smaps:
+            head = line.split()[0]
+            if "-" in head and not head.endswith(":"):
+                low, high = (int(part, 16) for part in head.split("-"))
+                inside = low <= start < high
+            elif inside and head == "VmFlags:":
+                return "hg" in line.split()[1:]
+    raise AssertionError("no mapping holds the array")
+
+
+@pytest.mark.skipif(not hasattr(mmap, "MADV_HUGEPAGE") or not os.path.exists("/proc/self/smaps"),
+                    reason="needs Linux's smaps and MADV_HUGEPAGE")
+def test_kept_blocks_ask_for_2_mb_pages_and_a_block_touched_once_does_not():
+    pool = BlockPool(keep=1)
+    kept, once = pool.take(BIG), pool.take(BIG)  # the one kept block is in use: the second is not kept
+    assert _advised_for_huge_pages(kept)
+    assert not _advised_for_huge_pages(once)

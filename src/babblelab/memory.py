@@ -45,12 +45,14 @@ class BlockPool:
             if same:
                 return self._lend(same[0], self._blocks[same[0]][0], nbytes)
             if len(self._blocks) < self.keep:
-                self._blocks.append((anonymous(_mapped_size(nbytes)), weakref.ref(_NOBODY)))
+                self._blocks.append((anonymous(_mapped_size(nbytes), huge_pages=True), weakref.ref(_NOBODY)))
                 return self._lend(len(self._blocks) - 1, self._blocks[-1][0], nbytes)
             if free:
                 self._blocks[free[0]][0].close()
-                return self._lend(free[0], anonymous(_mapped_size(nbytes)), nbytes)
-        return _aligned(np.frombuffer(anonymous(_mapped_size(nbytes)), dtype=np.uint8), nbytes)
+                return self._lend(free[0], anonymous(_mapped_size(nbytes), huge_pages=True), nbytes)
+        # Every kept block is in use (a caller keeps many results): this one is touched once, so it
+        # is not worth 2 MB pages (their first touch cost up to 5 times as much system time here).
+        return _aligned(np.frombuffer(anonymous(_mapped_size(nbytes), huge_pages=False), dtype=np.uint8), nbytes)
 
     def _lend(self, k: int, block: mmap.mmap, nbytes: int) -> np.ndarray:
         whole = np.frombuffer(block, dtype=np.uint8)  # every table carved from it keeps it as its base
@@ -68,12 +70,13 @@ def _aligned(whole: np.ndarray, nbytes: int) -> np.ndarray:
     return whole[start:start + nbytes]
 
 
-def anonymous(nbytes: int) -> mmap.mmap:
-    """Private anonymous memory, advised for 2 MB pages (NumPy asks the same for its arrays of
-    4 MB and more): the first touch of 40 MB costs ~7 ms of system time that way, ~16 ms in
-    4 KB pages (and ~20-55 ms as mmap's default, shared memory)."""
+def anonymous(nbytes: int, huge_pages: bool) -> mmap.mmap:
+    """Private anonymous memory (mmap's default, shared memory, costs several times as much
+    system time to touch first), advised for 2 MB pages if ``huge_pages``. Where the kernel has
+    free 2 MB pages their first touch is cheaper than 4 KB pages' (40 MB: ~7 against ~16 ms of
+    system time); where it must compact memory to find them, it is dearer (~70 against ~12 ms)."""
     block = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
-    if hasattr(mmap, "MADV_HUGEPAGE"):
+    if huge_pages and hasattr(mmap, "MADV_HUGEPAGE"):
         try:
             block.madvise(mmap.MADV_HUGEPAGE)
         except OSError:  # a kernel built without transparent huge pages: plain pages
