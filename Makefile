@@ -17,12 +17,13 @@ run: install web
 
 install: $(STAMP)
 
-# pip itself comes first, at its pinned version: --build-constraint (pinned build tools) needs pip >= 25.3.
-PIP_PINNED = $$(grep '^pip==' $(1))
-$(STAMP): requirements.lock requirements-build.lock pyproject.toml
+# scripts/install-locked.sh installs a lock from a wheel cache outside the clone (~/.cache/babblelab/wheels),
+# fetching only what the cache lacks; it installs the lock's pinned pip first (--build-constraint,
+# the pinned build tools, needs pip >= 25.3).
+INSTALL_LOCKED := sh scripts/install-locked.sh
+$(STAMP): requirements.lock requirements-build.lock pyproject.toml scripts/install-locked.sh
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --disable-pip-version-check $(call PIP_PINNED,requirements.lock)
-	$(BIN)/pip install --quiet --disable-pip-version-check --build-constraint requirements-build.lock -r requirements.lock
+	$(INSTALL_LOCKED) $(VENV) requirements.lock requirements-build.lock
 	@# No build isolation: the build uses the setuptools and wheel pinned in requirements.lock, not the newest ones.
 	$(BIN)/pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
 	@# The batch engine's compiled rules build on first use (about 5 s of CPU) and are cached in
@@ -53,10 +54,9 @@ system-deps:
 # The Reachy Mini SDK in its own environment (it pins numpy, protobuf and mujoco of its own).
 # Its PyGObject and pycairo build from source (a C compiler, pkg-config) against these Debian packages; unshare and ip
 # put the simulated daemon in a private network namespace. Their build tools are pinned in
-# requirements-build.lock. Built wheels are kept in var/reachy-wheels, so a second install builds nothing.
+# requirements-build.lock. Built wheels are kept in the wheel cache, so a second install builds nothing.
 REACHY_VENV := .venv-reachy
 REACHY_STAMP := $(REACHY_VENV)/.installed
-REACHY_WHEELS := var/reachy-wheels
 REACHY_DEBIAN := gcc pkg-config libcairo2-dev libgirepository1.0-dev gir1.2-gstreamer-1.0 gir1.2-gst-plugins-base-1.0 \
 	gstreamer1.0-plugins-base gstreamer1.0-plugins-good iproute2 util-linux
 reachy: $(REACHY_STAMP)
@@ -65,32 +65,22 @@ reachy-system-deps:
 	@missing=""; for package in $(REACHY_DEBIAN); do dpkg -s $$package >/dev/null 2>&1 || missing="$$missing $$package"; done; \
 	if [ -n "$$missing" ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; fi
 
-$(REACHY_STAMP): requirements-reachy.lock requirements-build.lock
+$(REACHY_STAMP): requirements-reachy.lock requirements-build.lock scripts/install-locked.sh
 	$(MAKE) --no-print-directory reachy-system-deps
 	$(PYTHON) -m venv $(REACHY_VENV)
-	@mkdir -p $(REACHY_WHEELS)
-	$(REACHY_VENV)/bin/pip install --quiet --disable-pip-version-check $(call PIP_PINNED,requirements-reachy.lock)
-	$(REACHY_VENV)/bin/pip wheel --quiet --disable-pip-version-check --find-links $(REACHY_WHEELS) \
-		--build-constraint requirements-build.lock --wheel-dir $(REACHY_WHEELS) -r requirements-reachy.lock
-	$(REACHY_VENV)/bin/pip install --quiet --disable-pip-version-check --no-index --find-links $(REACHY_WHEELS) \
-		-r requirements-reachy.lock
+	$(INSTALL_LOCKED) $(REACHY_VENV) requirements-reachy.lock requirements-build.lock
 	touch $@
 
 # The Reachy 2 SDK in its own environment (it needs numpy < 2.3 and protobuf <= 6.32). Every
-# package is a ready-made wheel (nothing builds); they are kept in var/reachy2-wheels, so a second
+# package is a ready-made wheel (nothing builds); they are kept in the wheel cache, so a second
 # install downloads nothing.
 REACHY2_VENV := .venv-reachy2
 REACHY2_STAMP := $(REACHY2_VENV)/.installed
-REACHY2_WHEELS := var/reachy2-wheels
 reachy2: $(REACHY2_STAMP)
 
-$(REACHY2_STAMP): requirements-reachy2.lock
+$(REACHY2_STAMP): requirements-reachy2.lock scripts/install-locked.sh
 	$(PYTHON) -m venv $(REACHY2_VENV)
-	@mkdir -p $(REACHY2_WHEELS)
-	$(REACHY2_VENV)/bin/pip download --quiet --disable-pip-version-check --find-links $(REACHY2_WHEELS) \
-		--dest $(REACHY2_WHEELS) -r requirements-reachy2.lock
-	$(REACHY2_VENV)/bin/pip install --quiet --disable-pip-version-check --no-index --find-links $(REACHY2_WHEELS) \
-		-r requirements-reachy2.lock
+	$(INSTALL_LOCKED) $(REACHY2_VENV) requirements-reachy2.lock
 	touch $@
 
 postgres:
