@@ -181,20 +181,25 @@ def engine_run(src: Path, sessions: int, iterations: int, repeats: int) -> dict:
     return json.loads(out)
 
 
+# Batches a child process times, after its warm-up: its first big batch touches fresh memory
+# (tens of ms of system time, more where the kernel compacts memory for 2 MB pages).
+BATCHES_PER_CHILD = 3
+
+
 def old_engine(revision: str, sessions: int, iterations: int, rounds: int) -> dict:
-    """Best CPU time of one batch of ``sessions`` on this tree's engine and on ``revision``'s."""
+    """Best CPU time of a batch of ``sessions`` on this tree's engine and on ``revision``'s."""
     with tempfile.TemporaryDirectory() as tmp:
         trees = {"this tree": REPO / "src", revision: source_tree(revision, Path(tmp))}
         best = {}
         for _ in range(rounds):  # alternating, so both see the same load
             for name, src in trees.items():
-                run = engine_run(src, sessions, iterations, 1)
+                run = engine_run(src, sessions, iterations, BATCHES_PER_CHILD)
                 if name not in best or run["cpu_seconds"] < best[name]["cpu_seconds"]:
                     best[name] = run
     for run in best.values():
         run["iterations_per_second"] = run["iterations"] / run["cpu_seconds"]
     this, old = best["this tree"], best[revision]
-    return {"sessions": sessions, "measure": "one run_batch, best CPU time of the rounds, each in its own process",
+    return {"sessions": sessions, "measure": f"run_batch, best CPU time of {BATCHES_PER_CHILD} batches in each round's own process",
             "this_tree": this, "baseline": {"name": f"engine at {revision}", "revision": revision, **old},
             "speedup_vs_old_engine": this["iterations_per_second"] / old["iterations_per_second"]}
 
