@@ -5,7 +5,8 @@ mean over 5 seeds with a 95 % t-interval (each seed: its own visual development,
 
 The ideas (keypoint scale, choice and density (a dense grid of SIFT descriptors), SIFT settings,
 spatial layouts, unit weights, soft assignment, larger maps, changed development views,
-replayed Widrow–Hoff passes) are not options of the pipeline: this script re-counts the codebook
+replayed Widrow–Hoff passes, encoding a view by its descriptors' residuals to their units
+(VLAD) instead of the histogram) are not options of the pipeline: this script re-counts the codebook
 histogram of the real pipeline's parts (OpenCV SIFT, ``train_som``, ``best_matching_units``,
 ``adapt_online``, ``widrow_hoff``, the seeded split) with each change. Every row starts from the
 earlier defaults (``EARLIER_DEFAULTS``: today's defaults with ``sift.fovea`` 0) and says which
@@ -21,7 +22,8 @@ in memory by the same scripts at indices the folders do not hold:
   - rendered, cluttered: the project's generators, pools from seeds 1000–1004.
 
 ``--timing`` instead times, per shaded validation view on one core, the pipeline's SIFT
-(detection and description of the foveated frame) and what each dense grid adds to it.
+(detection and description of the foveated frame) and what each dense grid adds to it; and, from
+the descriptors to the Widrow–Hoff step, the histograms against each residual encoding.
 
 Usage:  nice -n 10 .venv/bin/python bench/perception_ideas.py [--only fovea ...] [--timing]
         (all ideas: ≈25 min CPU)
@@ -98,6 +100,8 @@ class Idea:
     """Four more histograms, one per quadrant of the frame (``som.layout = "pyramid"`` beside the centre)."""
     surround: bool = False
     """The first histogram counts only the keypoints outside the centre disc (centre and surround)."""
+    whole_only: bool = False
+    """Only the whole frame's cell, no centre (``som.layout = "global"``)."""
     unit_weights: str = "none"  # none | spread (1/√std over development) | centreness
     soft: int = 0
     """Above 0: each keypoint's vote is shared among its nearest ``soft`` units."""
@@ -124,11 +128,23 @@ class Idea:
     augment: str = "none"
     """Development views changed before SIFT: ``none``; ``replaced`` (each view turned, scaled,
     blurred, noised and relit at random); ``added`` (the changed copies beside the originals)."""
+    encoding: str = "histogram"
+    """``histogram``: the paper's counts of best-matching units; ``residual``: per unit, the sum of
+    (descriptor − prototype) over the descriptors it won (VLAD); ``both``: the two side by side."""
+    residual_norm: str = "intra"
+    """How residual sums are normalised before each cell is scaled to unit length, ``+``-joined:
+    ``intra`` (each unit's sum to unit length), ``ssr`` (signed square root of every entry),
+    ``rn`` (each descriptor's residual to unit length before it is summed)."""
+    habitual: bool = True
+    """VF is taken relative to the habitual (development-mean) encoding; False: the encoding itself."""
     oracle: bool = False
 
     def __post_init__(self) -> None:
         if SOM.rows != SOM.cols or SOM.layout != "centre" or not SIFT.root_sift or EARLIER_DEFAULTS.colour_bins:
             raise SystemExit("the ideas re-count RootSIFT on a square map's centre layout, without colour")
+        if self.encoding not in ("histogram", "residual", "both") or not set(self.residual_norm.split("+")) <= {
+                "intra", "ssr", "rn"}:
+            raise SystemExit(f"unknown encoding {self.encoding!r} or residual_norm {self.residual_norm!r}")
 
     @property
     def sift_key(self) -> tuple:
@@ -214,6 +230,27 @@ IDEAS: dict[str, tuple[Idea, tuple[str, ...]]] = {
     "fovea 0.3 + 75 keypoints + SOM 12×12 + a third histogram within 0.15": (
         Idea(fovea=0.3, detected=75, kept=75, som_side=12, inner_radius=0.15), SETS),
     "fovea 0.3 + learn mirrored + a third histogram within 0.15": (Idea(fovea=0.3, mirrored=True, inner_radius=0.15), SETS),
+    "fovea 0.3 + residuals (VLAD), intra-normalised": (Idea(fovea=0.3, encoding="residual"), SETS),
+    "fovea 0.3 + residuals, signed square root": (Idea(fovea=0.3, encoding="residual", residual_norm="ssr"), SETS),
+    "fovea 0.3 + residuals, signed square root and intra-normalised": (
+        Idea(fovea=0.3, encoding="residual", residual_norm="ssr+intra"), SETS),
+    "fovea 0.3 + residuals to the 2 nearest units": (Idea(fovea=0.3, encoding="residual", soft=2), SETS),
+    "fovea 0.3 + residuals to the 3 nearest units": (Idea(fovea=0.3, encoding="residual", soft=3), SETS),
+    "fovea 0.3 + residuals beside the histograms": (Idea(fovea=0.3, encoding="both"), SETS),
+    "fovea 0.3 + residuals + SOM 12×12": (Idea(fovea=0.3, encoding="residual", som_side=12), SETS),
+    "fovea 0.3 + residuals + learn mirrored": (Idea(fovea=0.3, encoding="residual", mirrored=True), SETS),
+    "fovea 0.3 + 75 keypoints + SOM 12×12 + learn mirrored + a third histogram within 0.15, as residuals": (
+        Idea(fovea=0.3, detected=75, kept=75, som_side=12, mirrored=True, inner_radius=0.15, encoding="residual"),
+        SETS),
+    "fovea 0.3 + residuals, without the habitual baseline": (Idea(fovea=0.3, encoding="residual", habitual=False), SETS),
+    "fovea 0.3 + residuals to the 2 nearest units + learn mirrored": (
+        Idea(fovea=0.3, encoding="residual", soft=2, mirrored=True), SETS),
+    "fovea 0.3 + residuals, whole frame only": (Idea(fovea=0.3, encoding="residual", whole_only=True), SETS),
+    "fovea 0.3 + residuals, each to unit length, intra-normalised": (
+        Idea(fovea=0.3, encoding="residual", residual_norm="rn+intra"), SETS),
+    "fovea 0.3 + residuals, each to unit length, signed square root and intra-normalised": (
+        Idea(fovea=0.3, encoding="residual", residual_norm="rn+ssr+intra"), SETS),
+    "oracle + residuals": (Idea(detected=0, oracle=True, encoding="residual"), ("shaded",)),
     "oracle: keypoints on the object only": (Idea(detected=0, oracle=True), ("shaded",)),
     "oracle + SOM 16×16": (Idea(detected=0, oracle=True, som_side=16), ("shaded",)),
     "oracle + dense grid 8×8, 8 and 16 px": (Idea(detected=0, oracle=True, dense=8, dense_scales=2), ("shaded",)),
@@ -317,27 +354,31 @@ def chosen(found: Keypoints, idea: Idea) -> Seen:
             np.r_[votes, np.ones(len(grid))], np.r_[np.zeros(len(keep), bool), np.ones(len(grid), bool)])
 
 
-def histogram(codebook: np.ndarray, seen: Seen, idea: Idea) -> np.ndarray:
-    """The centre layout's two histograms (whole frame, centre), each vote weighted as the idea
-    says; with ``dense_cell`` the grid's own histogram follows them."""
-    descriptors, positions, votes, on_grid = seen
-    if idea.soft:
-        distances = np.einsum("kd,kd->k", codebook, codebook)[None] - 2 * np.einsum("nd,kd->nk", descriptors, codebook)
-        units = np.argsort(distances, axis=1)[:, : idea.soft]
-        nearest = np.take_along_axis(distances, units, axis=1)
-        shares = np.exp(-(nearest - nearest[:, :1]) / 0.02)
-        shares /= shares.sum(axis=1, keepdims=True)
-    else:
-        units, shares = best_matching_units(codebook, descriptors)[:, None], np.ones((len(descriptors), 1))
+def assignment(codebook: np.ndarray, descriptors: np.ndarray, idea: Idea) -> tuple[np.ndarray, np.ndarray]:
+    """Each descriptor's units and its share of one vote in each: the best-matching unit alone,
+    or with ``soft`` its nearest ``soft`` units, shared by a Gaussian of the squared distance."""
+    if not idea.soft:
+        return best_matching_units(codebook, descriptors)[:, None], np.ones((len(descriptors), 1))
+    distances = np.einsum("kd,kd->k", codebook, codebook)[None] - 2 * np.einsum("nd,kd->nk", descriptors, codebook)
+    units = np.argsort(distances, axis=1)[:, : idea.soft]
+    nearest = np.take_along_axis(distances, units, axis=1)
+    shares = np.exp(-(nearest - nearest[:, :1]) / 0.02)
+    return units, shares / shares.sum(axis=1, keepdims=True)
+
+
+def cell_weights(seen: Seen, idea: Idea) -> tuple[np.ndarray, ...]:
+    """Per spatial cell of the idea's layout, each descriptor's weight in it (whole frame, centre, …)."""
+    _, positions, votes, on_grid = seen
     squared = ((positions - 0.5) ** 2).sum(axis=1)
     whole = np.exp(-squared / (2 * idea.whole_sigma**2)) if idea.whole_sigma else np.ones(len(squared))
     centre = (np.exp(-squared / (2 * idea.centre_sigma**2)) if idea.centre_sigma
               else (squared < SOM.centre_radius**2).astype(float))
     if idea.surround:
         whole = whole * (squared >= SOM.centre_radius**2)
-    cells = []
     weights: tuple[np.ndarray, ...] = ((whole * votes * ~on_grid, centre * votes * ~on_grid, votes * on_grid)
                                        if idea.dense_cell else (whole * votes, centre * votes))
+    if idea.whole_only:
+        weights = weights[:1]
     if idea.inner_radius:
         weights += (votes * (squared < idea.inner_radius**2),)
     if idea.centre_quadrants:
@@ -346,18 +387,76 @@ def histogram(codebook: np.ndarray, seen: Seen, idea: Idea) -> np.ndarray:
     if idea.frame_quadrants:
         quadrant = (positions[:, 1] >= 0.5) * 2 + (positions[:, 0] >= 0.5)
         weights += tuple(votes * (quadrant == q) for q in range(4))
-    for weight in weights:
+    return weights
+
+
+def histogram(codebook: np.ndarray, seen: Seen, idea: Idea) -> np.ndarray:
+    """The centre layout's two histograms (whole frame, centre), each vote weighted as the idea
+    says; with ``dense_cell`` the grid's own histogram follows them."""
+    units, shares = assignment(codebook, seen[0], idea)
+    cells = []
+    for weight in cell_weights(seen, idea):
         counts = np.bincount(units.ravel(), weights=(weight[:, None] * shares).ravel(), minlength=len(codebook))
         cells.append((counts / max(weight.sum(), 1e-12)) ** SOM.power)
     return np.concatenate(cells)
 
 
-def features(histogram_: np.ndarray, development: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
-    """VF as ``som.visual_features`` makes it, with the idea's per-entry unit weights."""
+def residuals(codebook: np.ndarray, seen: Seen, idea: Idea) -> np.ndarray:
+    """VLAD over the same cells: per cell and unit, the sum of (descriptor − prototype) over the
+    descriptors that unit won (their shares of it with ``soft``), normalised as
+    ``residual_norm`` says (``ssr``: signed square root of each entry; ``intra``: each unit's
+    sum to unit length, so a unit won by many descriptors does not outweigh the rest), then
+    each cell to unit length, so the whole frame and the centre weigh alike."""
+    descriptors = seen[0].astype(np.float64)
+    units, shares = assignment(codebook, descriptors, idea)
+    n_units, depth = codebook.shape
+    offsets = descriptors[:, None, :] - codebook[units].astype(np.float64)  # (descriptors, units each, 128)
+    if "rn" in idea.residual_norm.split("+"):  # each residual to unit length before the sums (Delhumeau et al. 2013)
+        lengths = np.linalg.norm(offsets, axis=2, keepdims=True)
+        offsets = np.divide(offsets, lengths, out=np.zeros_like(offsets), where=lengths > 0)
+    index = (units[..., None] * depth + np.arange(depth)).ravel()
+    cells = []
+    for weight in cell_weights(seen, idea):
+        summed = np.bincount(index, weights=((weight[:, None] * shares)[..., None] * offsets).ravel(),
+                             minlength=n_units * depth).reshape(n_units, depth)
+        if "ssr" in idea.residual_norm.split("+"):
+            summed = np.sign(summed) * np.sqrt(np.abs(summed))
+        if "intra" in idea.residual_norm.split("+"):
+            lengths = np.linalg.norm(summed, axis=1, keepdims=True)
+            summed = np.divide(summed, lengths, out=np.zeros_like(summed), where=lengths > 0)
+        length = np.linalg.norm(summed)
+        cells.append((summed / length if length > 0 else summed).ravel())
+    return np.concatenate(cells)
+
+
+def encoded(codebook: np.ndarray, seen: Seen, idea: Idea) -> np.ndarray:
+    """What the idea makes of a view before the habitual baseline: the histograms, the residuals,
+    or both (histograms first; ``features`` then scales the two parts alike)."""
+    if idea.encoding == "histogram":
+        return histogram(codebook, seen, idea)
+    if idea.encoding == "residual":
+        return residuals(codebook, seen, idea)
+    return np.r_[histogram(codebook, seen, idea), residuals(codebook, seen, idea)]
+
+
+def view_features(codebook: np.ndarray, seen: Seen, idea: Idea,
+                  development: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
+    """VF of one view under the idea's encoding, relative to the habitual encoding."""
+    split = len(cell_weights(seen, idea)) * len(codebook) if idea.encoding == "both" else 0
+    return features(encoded(codebook, seen, idea), development, split)
+
+
+def features(histogram_: np.ndarray, development: tuple[np.ndarray, np.ndarray, np.ndarray],
+             split: int = 0) -> np.ndarray:
+    """VF as ``som.visual_features`` makes it, with the idea's per-entry unit weights. With
+    ``split`` > 0 the entries before and after it (histograms, residuals) are each scaled to
+    length 1/√2, so neither part outweighs the other and VF keeps unit length."""
     _, baseline, weights = development
     relative = (histogram_ - baseline) * weights
-    length = np.linalg.norm(relative)
-    return np.r_[relative / length if length > 0 else relative, SOM.bias]
+    parts = (relative[:split], relative[split:]) if split else (relative,)
+    scaled = [part / np.linalg.norm(part) / np.sqrt(len(parts)) if np.linalg.norm(part) > 0 else part
+              for part in parts]
+    return np.r_[np.concatenate(scaled), SOM.bias]
 
 
 class Bench:
@@ -365,6 +464,8 @@ class Bench:
         self._found: dict[tuple, list[Keypoints]] = {}
         self._developments: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self.masks = masks
+        self.checks: list[tuple[float, float]] = []
+        """Per ``accuracy`` call: accuracy on the views learnt from, largest share of one guess."""
 
     def described(self, name: str, images: list[np.ndarray], idea: Idea) -> list[Keypoints]:
         key = (name, idea.sift_key)
@@ -385,8 +486,9 @@ class Bench:
             seen = [chosen(found, idea) for found in self.described(f"development {seed} {idea.augment}", views, idea)]
             som = dataclasses.replace(SOM, rows=idea.som_side, cols=idea.som_side)
             codebook = train_som(np.vstack([s[0] for s in seen]), som, np.random.default_rng(derive_seed(seed, _DEVELOPMENT)))
-            histograms = np.array([histogram(codebook, s, idea) for s in seen if len(s[0])])
-            self._developments[key] = (codebook, histograms.mean(axis=0), unit_weights(codebook, seen, histograms, idea))
+            histograms = np.array([encoded(codebook, s, idea) for s in seen if len(s[0])])
+            habitual = histograms.mean(axis=0) if idea.habitual else np.zeros(histograms.shape[1])
+            self._developments[key] = (codebook, habitual, unit_weights(codebook, seen, histograms, idea))
         return self._developments[key]
 
     def accuracy(self, pool: dict[str, list[np.ndarray]], name: str, seed: int, idea: Idea) -> float:
@@ -404,11 +506,11 @@ class Bench:
             for c, cls in enumerate(classes):
                 seen = chosen(found[cls][train[cls][k]], idea)
                 if len(seen[0]):
-                    vf = features(histogram(codebook, seen, idea), (codebook, baseline, weights))
+                    vf = view_features(codebook, seen, idea, (codebook, baseline, weights))
                     w = widrow_hoff(w, vf, np.eye(len(classes))[c], LEARNING_RATE)
                     if idea.mirrored:
                         mirror = (*mirrored(seen[0], seen[1]), seen[2], seen[3])
-                        mirror_vf = features(histogram(codebook, mirror, idea), (codebook, baseline, weights))
+                        mirror_vf = view_features(codebook, mirror, idea, (codebook, baseline, weights))
                         w = widrow_hoff(w, mirror_vf, np.eye(len(classes))[c], LEARNING_RATE)
                         learnt.append((mirror_vf, c))
                     codebook = adapt_online(codebook, seen[0], views_seen, som)
@@ -417,14 +519,18 @@ class Bench:
         for _ in range(idea.passes - 1):
             for vf, c in learnt:
                 w = widrow_hoff(w, vf, np.eye(len(classes))[c], LEARNING_RATE)
-        right = total = 0
-        for c, cls in enumerate(classes):
-            for i in test[cls]:
-                seen = chosen(found[cls][i], idea)
-                total += 1
-                right += bool(len(seen[0])) and int(np.argmax(features(histogram(codebook, seen, idea),
-                                                                        (codebook, baseline, weights)) @ w)) == c
-        return right / total
+        def predicted(cls: str, i: int) -> int:
+            seen = chosen(found[cls][i], idea)
+            return int(np.argmax(view_features(codebook, seen, idea, (codebook, baseline, weights)) @ w)) \
+                if len(seen[0]) else -1
+
+        guesses = [(predicted(cls, i), c) for c, cls in enumerate(classes) for i in test[cls]]
+        learnt_back = [(predicted(cls, i), c) for c, cls in enumerate(classes) for i in train[cls][:VIEWS_LEARNT]]
+        # Whether Widrow–Hoff learnt the objects rather than the last label: the views it learnt
+        # from, classified after learning, and the largest share of the test views one need got.
+        self.checks.append((float(np.mean([g == c for g, c in learnt_back])),
+                            max(np.bincount([g + 1 for g, _ in guesses], minlength=len(classes) + 1)) / len(guesses)))
+        return sum(g == c for g, c in guesses) / len(guesses)
 
 
 def augmented(view: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -554,6 +660,30 @@ def grid_cost(views: list[np.ndarray]) -> dict:
             for name, ms in cpu.items()}
 
 
+def encoding_cost(views: list[np.ndarray]) -> dict:
+    """CPU ms per view, interleaved: from the descriptors' best-matching units to the Widrow–Hoff
+    step, for the histograms (the baseline, as the pipeline's defaults count them) and for each
+    residual encoding the ideas measure (same descriptors, same development seed 0)."""
+    bench = Bench({})
+    encodings = {"histograms (defaults)": Idea(fovea=0.3)}
+    encodings.update({name: idea for name, (idea, _) in IDEAS.items()
+                      if idea.encoding != "histogram" and not idea.oracle and not idea.mirrored})
+    steps = {}
+    for name, idea in encodings.items():
+        development = bench.development(0, idea)
+        seen = [chosen(found, idea) for found in bench.described("timed", views, idea)]
+        steps[name] = (idea, development, seen, np.zeros((len(development[1]) + 1, 3)))
+    cpu: dict[str, list[float]] = {name: [] for name in steps}
+    for i in range(len(views)):
+        for name, (idea, development, seen, w) in steps.items():
+            start = time.thread_time()
+            vf = view_features(development[0], seen[i], idea, development)
+            widrow_hoff(w, vf, np.eye(3)[0], LEARNING_RATE)
+            cpu[name].append((time.thread_time() - start) * 1000)
+    return {name: {"median": round(float(np.median(ms)), 3), "p95": round(float(np.percentile(ms, 95)), 3),
+                   "features": len(steps[name][1][1]) + 1} for name, ms in cpu.items()}
+
+
 def grid_descriptors(gray: np.ndarray, idea: Idea) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The grid's descriptors, positions (fractions of the frame) and, when the idea keeps only a
     share of the grid, its points' gradient energy (else ones)."""
@@ -578,7 +708,8 @@ def main() -> None:
     cv2.setNumThreads(1)
     if args.timing:
         shaded, _, _ = validation_folders()
-        print(json.dumps({"cpu_ms_per_view": grid_cost([v for views in shaded.values() for v in views]),
+        views = [v for view_list in shaded.values() for v in view_list]
+        print(json.dumps({"cpu_ms_per_view": grid_cost(views), "encoding_cpu_ms_per_view": encoding_cost(views),
                           "load_average": os.getloadavg()}, indent=1, ensure_ascii=False))
         return
     ideas = {name: idea for name, idea in IDEAS.items()
@@ -591,10 +722,14 @@ def main() -> None:
         pools[generator] = [rendered_dataset(OBJECT_IDS, 40, 1000 + seed, generator) for seed in range(SEEDS)]
     out: dict = {}
     for name, (idea, sets) in ideas.items():
-        out[name] = {image_set: interval([bench.accuracy(pools[image_set][seed], f"{image_set} {seed}"
-                                                         if image_set in ("rendered", "cluttered") else image_set,
-                                                         seed, idea) for seed in range(SEEDS)])
-                     for image_set in sets}
+        out[name] = {}
+        for image_set in sets:
+            bench.checks.clear()
+            out[name][image_set] = interval([bench.accuracy(pools[image_set][seed], f"{image_set} {seed}"
+                                                            if image_set in ("rendered", "cluttered") else image_set,
+                                                            seed, idea) for seed in range(SEEDS)])
+            out[name][image_set]["learnt_views_right"] = round(float(np.mean([c[0] for c in bench.checks])), 3)
+            out[name][image_set]["largest_guess_share"] = round(float(max(c[1] for c in bench.checks)), 3)
         print(json.dumps({name: {s: r["mean"] for s, r in out[name].items()}}), file=sys.stderr, flush=True)
     print(json.dumps({"views_learnt": VIEWS_LEARNT, "seeds": SEEDS, "ideas": out}, indent=1, ensure_ascii=False))
 
