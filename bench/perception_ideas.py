@@ -251,6 +251,8 @@ IDEAS: dict[str, tuple[Idea, tuple[str, ...]]] = {
     "fovea 0.3 + residuals, each to unit length, signed square root and intra-normalised": (
         Idea(fovea=0.3, encoding="residual", residual_norm="rn+ssr+intra"), SETS),
     "oracle + residuals": (Idea(detected=0, oracle=True, encoding="residual"), ("shaded",)),
+    "oracle + residuals to the 2 nearest units + learn mirrored + a third cell within 0.15": (
+        Idea(detected=0, oracle=True, encoding="residual", soft=2, mirrored=True, inner_radius=0.15), ("shaded",)),
     "oracle: keypoints on the object only": (Idea(detected=0, oracle=True), ("shaded",)),
     "oracle + SOM 16×16": (Idea(detected=0, oracle=True, som_side=16), ("shaded",)),
     "oracle + dense grid 8×8, 8 and 16 px": (Idea(detected=0, oracle=True, dense=8, dense_scales=2), ("shaded",)),
