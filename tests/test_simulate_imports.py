@@ -70,17 +70,18 @@ def brentq_bound(t_obs: float, df: float, target: float) -> float:
 
 
 def test_hedges_interval_without_scipy_optimize_has_brentqs_roots():
-    """In a process without scipy.optimize, the interval's roots are found by brentq's own compiled
-    routine loaded alone: the same numbers as scipy.optimize.brentq gives in this process."""
+    """In a process that loads no part of scipy.optimize (not even its compiled modules), our own
+    Brent's method finds the interval's roots, within brentq's tolerance of what brentq finds."""
     cases = [(4.466880158173244, 58, 0.975), (4.466880158173244, 58, 0.025), (31.6, 99_998, 0.025),
              (-7.5, 120, 0.975), (12.0, 8, 0.025), (0.0, 2, 0.975)]
     program = ("import json, sys; from babblelab.stats import scalar; "
                f"roots = [scalar._noncentrality_bound(*case) for case in {cases!r}]; "
-               "loaded = ['scipy.optimize' in sys.modules, 'scipy.optimize._zeros' in sys.modules]; "
-               "alone = sys.modules['scipy.optimize._zeros']; "
-               "from scipy import optimize; from scipy.optimize import _zeros; "  # the package imported afterwards
-               "shared = _zeros is alone and abs(optimize.brentq(lambda x: x - 0.5, 0, 1) - 0.5) < 1e-12; "
-               "print(json.dumps([roots, loaded, shared]))")
-    roots, loaded, shared = json.loads(printed_by(program))
-    assert loaded == [False, True] and shared
-    assert roots == [brentq_bound(*case) for case in cases]  # the same numbers, not close ones
+               "loaded = sorted(name for name in sys.modules if name.startswith('scipy.optimize')); "
+               "print(json.dumps([roots, loaded]))")
+    roots, loaded = json.loads(printed_by(program))
+    assert loaded == []
+    from babblelab.stats import scalar
+
+    for root, case in zip(roots, cases):
+        reference = brentq_bound(*case)
+        assert abs(root - reference) <= 2 * (scalar.NCP_XTOL + scalar.NCP_RTOL * abs(reference)), case
