@@ -38,7 +38,8 @@ def register(subparsers) -> None:
     parser.add_argument("--perception", choices=("symbolic", "sift"), help="override the study's perceiver")
     add_execution_options(parser)
     add_programme_options(parser)
-    parser.add_argument("--out", metavar="DIR", help="write the data (a Psych-DS dataset: data/…_data.csv, dataset_description.json) and mar.png here")
+    parser.add_argument("--out", metavar="DIR", help="write the data (a Psych-DS dataset: data/…_data.csv, dataset_description.json) and mar.png here; "
+                             "a programme's as a live programme's export, with its retention probes (no mar.png)")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(handler=run)
@@ -231,20 +232,46 @@ def _write_out(out: Path, study, result, report: dict, started: float, progress:
 
 
 def _run_programme(args, study, conditions: list[str]) -> int:
-    from babblelab.simulate.programme import simulate_programme
+    from babblelab.simulate.programme import programme_report, run_programme
 
-    if args.out:
-        raise UserError("--out is not written for a programme yet; --json prints the results by session")
     if args.sessions < 2:
         raise UserError("--sessions: at least 2 participants per condition")
     caregiver, population = caregiver_choice(args)
-    report = simulate_programme(study, caregiver, conditions, args.sessions, args.seed, forgetting_of(args),
-                                args.perception, parse_params(args.caregiver_param), population)
+    forgetting = forgetting_of(args)
+    batches = run_programme(study, caregiver, conditions, args.sessions, args.seed, forgetting, args.perception,
+                            parse_params(args.caregiver_param), population, memories=bool(args.out))
+    report = programme_report(study, caregiver, args.seed, args.sessions, forgetting, batches)
+    if args.out:
+        try:
+            _write_programme_out(Path(args.out), study, batches, report, not args.no_progress)
+        except OSError as error:  # a folder that cannot be made or written, a full disk
+            raise UserError(f"cannot write {args.out}: {error}") from None
     if args.json:
         print(json.dumps(report, allow_nan=False))
     else:
         print_programme(report)
+        if args.out:
+            print(f"  wrote {args.out}/ (a Psych-DS dataset: data/ with the retention probes' table, "
+                  "dataset_description.json, README.md)")
     return 0
+
+
+def _write_programme_out(out: Path, study, batches: dict, report: dict, progress: bool) -> None:
+    """Every participant's sessions as the export of a live programme (``simulate.programme_export``),
+    and summary.json: the by-session means the command prints."""
+    from babblelab.export import write_export
+    from babblelab.simulate.array_export import counted
+    from babblelab.simulate.programme_export import programme_records
+
+    total = sum(len(batch.sessions[0].sessions) * len(batch.sessions) for batch in batches.values())
+    update, close = progress_bar(total, progress, desc="writing")
+    try:
+        records = programme_records(study, batches, report["caregiver"], report["seed"])
+        write_export(out, counted(records, update), name=f"{study.title} (simulated)", study=study,
+                     materials={"study.json": study.model_dump(mode="json")})
+    finally:
+        close()
+    (out / "summary.json").write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
 
 
 def print_programme(report: dict) -> None:

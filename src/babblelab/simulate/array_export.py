@@ -504,7 +504,7 @@ def write_run(out_dir: str | Path, run: SimulationRun, *, name: str, study: Any 
     else from the sessions' event records."""
     shapes = _shapes(run)
     if shapes is None:
-        return export.write_export(out_dir, _counted(records(run), progress), name=name, study=study,
+        return export.write_export(out_dir, counted(records(run), progress), name=name, study=study,
                                    materials=materials)
     return _write_arrays(Path(out_dir), run, shapes, name=name, study=study, materials=materials, progress=progress)
 
@@ -592,7 +592,7 @@ class _WritingBehind:
             raise self._failure
 
 
-def _counted(items: Iterable, progress: Callable[[int], Any] | None):
+def counted(items: Iterable, progress: Callable[[int], Any] | None):
     """``items``, calling ``progress(1)`` after each one has been written (the writer asks for the next)."""
     for item in items:
         yield item

@@ -48,12 +48,27 @@ class Forgetting:
         return 1.0 if math.isinf(self.half_life_days) else 0.5 ** (days / self.half_life_days)
 
 
+@dataclass(frozen=True)
+class ProbeAnswers:
+    """One session's retention probes, (participants, probes) each: the need asked, the word the
+    robot said (an index into its vocabulary), the object the caregiver gave, and whether it was right."""
+
+    needs: np.ndarray
+    words: np.ndarray
+    objects: np.ndarray
+    correct: np.ndarray
+
+
 @dataclass
 class ProgrammeBatch:
     """Every session of a batch of participants: ``sessions[k − 1]`` is session k of each of them."""
 
     sessions: list[BatchResult]
-    probes: list[np.ndarray | None]  # per session: (participants, probes) True where the object was right
+    probes: list[ProbeAnswers | None]  # per session; None where it opened without probes
+    # per session, the digest of the memory each participant's robot started from (its log's
+    # robot_memory, as a live session records it); None for a robot that started afresh, and for
+    # every session when the batch was run without keeping them
+    memories: list[list[str] | None]
 
 
 def programme_session_ids(participants: np.ndarray, sessions: int) -> list[np.ndarray]:
@@ -69,30 +84,34 @@ def check_simulable(study: Study) -> None:
 
 
 def run_programme_batch(study: Study, condition: str, caregiver, seed: int, participants, forgetting: Forgetting,
-                        perception: str | None = None) -> ProgrammeBatch:
-    """Run every session of the programme for ``participants`` (their ids), in order."""
+                        perception: str | None = None, memories: bool = False) -> ProgrammeBatch:
+    """Run every session of the programme for ``participants`` (their ids), in order; with
+    ``memories``, keep the digest of what each later session's robot started from (for its log)."""
     check_simulable(study)
     programme = study.programme
     ids = programme_session_ids(participants, programme.sessions)
     robot = Robot(study, condition, seed, ids[0], perception)
     caregiver.reset(study, seed, robot.sessions, robot.vocabulary)
     sessions = [run_trials(robot, caregiver)]
-    probes: list[np.ndarray | None] = [None]
+    probes: list[ProbeAnswers | None] = [None]
+    digests: list[list[str] | None] = [None]
     persistent = programme.robot == "persistent"
     same_words = persistent or bool(study.vocabulary.words) or study.vocabulary.seed is not None
     for k in range(1, programme.sessions):
         previous, robot = robot, Robot(study, condition, seed, ids[k], perception)
         if persistent:
             robot.continue_from(previous)
+        digests.append([previous.memory(row).digest() for row in range(len(ids[k]))] if persistent and memories
+                       else None)
         caregiver.next_session(robot.sessions)
         caregiver.forget(forgetting.retained(programme.every_days) if same_words else 0.0)
         probes.append(retention_probes(robot, caregiver) if persistent and programme.retention_trials else None)
         sessions.append(run_trials(robot, caregiver))
-    return ProgrammeBatch(sessions, probes)
+    return ProgrammeBatch(sessions, probes, digests)
 
 
-def retention_probes(robot: Robot, caregiver) -> np.ndarray:
-    """The caregiver's answers to the session's probes (before its first trial): (rows, probes), True if right.
+def retention_probes(robot: Robot, caregiver) -> ProbeAnswers:
+    """The caregiver's answers to the session's probes (before its first trial).
 
     As in a live session: each probe asks a need (``session.probes.need_order``) with the word
     the robot values most for it, and nothing follows, so neither side learns."""
@@ -100,15 +119,14 @@ def retention_probes(robot: Robot, caregiver) -> np.ndarray:
     count, rows = study.programme.retention_trials, np.arange(len(robot.sessions))
     needs = np.array([need_order(len(study.needs), count, robot.seed, int(session)) for session in robot.sessions])
     affordance = np.asarray(study.affordances())
-    correct = np.zeros((len(rows), count), dtype=bool)
+    words, objects = np.zeros_like(needs), np.zeros_like(needs)
     for j in range(count):
         need = needs[:, j]
-        word = np.argmax(robot.values.q[rows, need], axis=1)  # the first of equals, as best_word
+        words[:, j] = np.argmax(robot.values.q[rows, need], axis=1)  # the first of equals, as best_word
         # Counters past every trial's iteration: a probe's draw never coincides with a choice's.
         counter = np.full(len(rows), study.end.max_iterations + 1 + j)
-        objects, _ = caregiver.draw(rows, counter, word, need)
-        correct[:, j] = affordance[objects] == need
-    return correct
+        objects[:, j], _ = caregiver.draw(rows, counter, words[:, j], need)
+    return ProbeAnswers(needs, words, objects, affordance[objects] == needs)
 
 
 def early_accuracy(result: BatchResult) -> np.ndarray:
@@ -132,7 +150,7 @@ def session_outcomes(batch: ProgrammeBatch, k: int) -> dict[str, np.ndarray]:
     return {"early_accuracy": early_accuracy(result), "human_accuracy": metrics["human_accuracy"],
             "terminal_accuracy": metrics["terminal_accuracy"], "mean_reward": metrics["mean_reward"],
             "converged": metrics["converged"].astype(float),
-            "retention_accuracy": probes.mean(axis=1) if probes is not None else np.full(n, np.nan)}
+            "retention_accuracy": probes.correct.mean(axis=1) if probes is not None else np.full(n, np.nan)}
 
 
 def by_session(batch: ProgrammeBatch) -> list[dict]:
@@ -152,16 +170,31 @@ def simulate_programme(study: Study, caregiver: str, conditions: list[str], part
                        forgetting: Forgetting, perception: str | None = None, caregiver_params: dict | None = None,
                        population=None) -> dict:
     """Every condition's participants through the whole programme; the SIMULATED means by session."""
+    batches = run_programme(study, caregiver, conditions, participants, seed, forgetting, perception,
+                            caregiver_params, population)
+    return programme_report(study, caregiver, seed, participants, forgetting, batches)
+
+
+def run_programme(study: Study, caregiver: str, conditions: list[str], participants: int, seed: int,
+                  forgetting: Forgetting, perception: str | None = None, caregiver_params: dict | None = None,
+                  population=None, memories: bool = False) -> dict[str, ProgrammeBatch]:
+    """Each condition's ``participants`` through the whole programme (``run_programme_batch``)."""
     from babblelab.caregivers import load_caregiver
 
-    table = {}
+    batches = {}
     for k, condition in enumerate(conditions):
         ids = np.arange(k * participants, (k + 1) * participants)  # ids never repeat across conditions
         model = load_caregiver(caregiver, caregiver_params, population)
-        table[condition] = by_session(run_programme_batch(study, condition, model, seed, ids, forgetting, perception))
+        batches[condition] = run_programme_batch(study, condition, model, seed, ids, forgetting, perception, memories)
+    return batches
+
+
+def programme_report(study: Study, caregiver: str, seed: int, participants: int, forgetting: Forgetting,
+                     batches: dict[str, ProgrammeBatch]) -> dict:
+    """The SIMULATED means by session of each condition's batch."""
     return {"simulated": True, "study": study.slug, "caregiver": caregiver, "seed": seed,
             "participants_per_condition": participants, "programme": _programme_inputs(study, forgetting),
-            "conditions": table}
+            "conditions": {condition: by_session(batch) for condition, batch in batches.items()}}
 
 
 POWER_OUTCOMES = ("early_accuracy", "human_accuracy", "terminal_accuracy", "retention_accuracy")

@@ -1,0 +1,132 @@
+"""`babblelab simulate --out` for a programme study: the export of a live programme (one participant
+over several sessions, programme_session, retention probes, the robot's memory), which replays with
+the live session's code and which `babblelab analyze` reads into the same means the simulation printed."""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+
+from babblelab.cli import main
+from babblelab.dataset import DATA_FOLDER, EVENTS_FILE
+from babblelab.session.events import Event
+from babblelab.session.programme import PastSession, replay_programme
+from babblelab.study import parse_study
+
+PROGRAMME = """
+slug = "memory-programme"
+title = "Memory training with the robot"
+[[conditions]]
+name = "dot"
+feedback = "dot"
+[[conditions]]
+name = "nondot"
+feedback = "nondot"
+[end]
+rule = "converged"
+max_iterations = 16
+[programme]
+sessions = 3
+every_days = 2
+window_days = 1
+robot = "{robot}"
+retention_trials = {probes}
+"""
+PARTICIPANTS = 6
+
+
+def simulated(tmp_path: Path, capsys, robot: str = "persistent", probes: int = 3) -> tuple[Path, dict]:
+    """A small programme simulated with --out: (its folder, the summary --json printed)."""
+    config = tmp_path / f"{robot}.toml"
+    config.write_text(PROGRAMME.format(robot=robot, probes=probes))
+    out = tmp_path / f"sim-{robot}"
+    capsys.readouterr()
+    assert main(["simulate", "--config", str(config), "--sessions", str(PARTICIPANTS), "--out", str(out),
+                 "--json", "--no-progress"]) == 0
+    return out, json.loads(capsys.readouterr().out)
+
+
+def table(out: Path, kind: str) -> list[dict]:
+    path = next((out / DATA_FOLDER).glob(f"*_description-{kind}_data.csv"))
+    with path.open(newline="") as file:
+        return list(csv.DictReader(file))
+
+
+def logs(out: Path) -> dict[str, list[Event]]:
+    by_session: dict[str, list[Event]] = defaultdict(list)
+    with (out / DATA_FOLDER / EVENTS_FILE).open() as file:
+        for line in file:
+            event = json.loads(line)
+            by_session[event["session"]].append(Event(event["seq"], event["type"], event["data"]))
+    return by_session
+
+
+def test_a_programme_out_has_each_participant_through_every_session_with_probes(tmp_path, capsys):
+    out, summary = simulated(tmp_path, capsys)
+    sessions = table(out, "sessions")
+    assert len(sessions) == 2 * PARTICIPANTS * 3 and (out / "summary.json").is_file()
+    assert json.loads((out / "summary.json").read_text()) == summary
+    by_participant = defaultdict(list)
+    for row in sessions:
+        by_participant[row["participant"]].append(row)
+    assert len(by_participant) == 2 * PARTICIPANTS
+    for rows in by_participant.values():
+        assert sorted(row["programme_session"] for row in rows) == ["1", "2", "3"]
+        assert len({row["condition"] for row in rows}) == 1
+        assert [row["retention_probes"] for row in sorted(rows, key=lambda r: r["programme_session"])] == ["0", "3", "3"]
+    probes = table(out, "probes")
+    assert len(probes) == 2 * PARTICIPANTS * 2 * 3  # sessions 2 and 3 open with three each
+    # the probes table and the sessions table say the same of each session
+    for row in sessions:
+        mine = [p for p in probes if p["session"] == row["session"]]
+        if mine:
+            share = sum(p["correct"] == "true" for p in mine) / len(mine)
+            assert float(row["retention_accuracy"]) == pytest.approx(share)
+
+
+def test_the_exported_logs_replay_with_the_live_sessions_code(tmp_path, capsys):
+    """Each participant's sessions, replayed in order from their logs (each from the memory the one
+    before left), give back every event: the trials, the probes and the robot_memory digests."""
+    out, _ = simulated(tmp_path, capsys)
+    study = parse_study(PROGRAMME.format(robot="persistent", probes=3))
+    by_session = logs(out)
+    order = defaultdict(list)
+    for row in table(out, "sessions"):
+        order[row["participant"]].append((int(row["programme_session"]), row["session"]))
+    for participant, sessions in order.items():
+        past = [PastSession(study, by_session[name], {}) for _, name in sorted(sessions)]
+        replayed, _ = replay_programme(past)  # raises ReplayError on any event that differs
+        assert [len(s.events) for s in replayed] == [len(p.events) for p in past]
+        assert "robot_memory" not in past[0].events[0].data
+        assert all("robot_memory" in p.events[0].data for p in past[1:]), participant
+
+
+def test_analyze_reads_a_programme_out_into_the_means_the_simulation_printed(tmp_path, capsys):
+    out, summary = simulated(tmp_path, capsys)
+    report = tmp_path / "report"
+    assert main(["analyze", str(out), "--out", str(report), "--resamples", "100"]) == 0
+    stats = json.loads((report / "stats.json").read_text())
+    assert (report / "figures" / "programme_sessions.png").is_file()
+    conditions = list(summary["conditions"].values())
+    for row in stats["programme"]["by_session"]:
+        printed = [rows[row["programme_session"] - 1] for rows in conditions]
+        assert row["participants"] == 2 * PARTICIPANTS
+        # equal groups: the pooled mean is the mean of the conditions' means
+        for key, theirs in (("human_accuracy", "human_accuracy"), ("terminal_accuracy", "terminal_accuracy"),
+                            ("retention_accuracy", "retention_accuracy")):
+            values = [p[theirs] for p in printed]
+            if None in values:
+                assert row[key] is None
+            else:
+                assert row[key] == pytest.approx(sum(values) / len(values), abs=1e-12)
+
+
+def test_a_fresh_robots_programme_out_has_no_probes_and_no_memory(tmp_path, capsys):
+    out, _ = simulated(tmp_path, capsys, robot="fresh", probes=0)
+    assert not list((out / DATA_FOLDER).glob("*_description-probes_data.csv"))
+    assert {row["programme_session"] for row in table(out, "sessions")} == {"1", "2", "3"}
+    assert not any("robot_memory" in log[0].data for log in logs(out).values())
