@@ -8,7 +8,10 @@ Prints one JSON object with, for each ``--sessions`` size (sessions per conditio
   ``event_writer`` take turns for ``--repeats`` rounds; medians, and every run. Plotting is
   split into importing matplotlib and drawing.
 - ``ratios``: the event writer's time over the array writer's, and the array writer's over
-  the simulation's (the brief's aim: writing no more than a few times the simulation).
+  the simulation's (the brief's aim: writing no more than a few times the simulation); and the
+  command's wall time over the engine seconds it reports, with ``--out`` and without (the
+  baseline), issue 18's figure. Each stage's CPU is split into user and system time: system time
+  is mostly the kernel taking the bytes into the page cache, which no formatting can cut.
 - ``disk_floor``: writing as many bytes of constant text to the same folder, which no writer can
   beat: what the file system alone costs.
 - ``command``: ``babblelab simulate --sessions N --json --no-progress --workers 1`` as a user runs
@@ -40,13 +43,17 @@ WRITERS = ("array_writer", "event_writer")
 STAGES = ("simulate", "summary", "write", "plot_import", "plot_draw")
 
 
-def _clock() -> tuple[float, float]:
-    return time.perf_counter(), time.process_time()
+def _clock() -> tuple[float, float, float]:
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return time.perf_counter(), usage.ru_utime, usage.ru_stime
 
 
-def _since(start: tuple[float, float]) -> dict:
-    wall, cpu = _clock()
-    return {"wall": wall - start[0], "cpu": cpu - start[1]}
+def _since(start: tuple[float, float, float]) -> dict:
+    """Wall and CPU seconds since ``start``; CPU split into user (formatting, in Python) and system
+    (the kernel taking the bytes into the page cache, and fresh memory's first touch)."""
+    wall, user, system = _clock()
+    return {"wall": wall - start[0], "cpu": (user - start[1]) + (system - start[2]), "user": user - start[1],
+            "sys": system - start[2]}
 
 
 def child(writer: str, sessions: int, folder: Path) -> dict:
@@ -98,7 +105,8 @@ def _child_run(writer: str, sessions: int, root: Path) -> dict:
 
 
 def _median_stages(runs: list[dict]) -> dict:
-    return {stage: {clock: statistics.median(run["stages"][stage][clock] for run in runs) for clock in ("wall", "cpu")}
+    return {stage: {clock: statistics.median(run["stages"][stage][clock] for run in runs)
+                    for clock in ("wall", "cpu", "user", "sys")}
             for stage in STAGES}
 
 
@@ -164,6 +172,12 @@ def size(sessions: int, repeats: int, root: Path) -> dict:
                                                         + array["plot_draw"]["wall"]) / array["simulate"]["wall"],
             "command_with_out_over_without_wall": (command_medians["with_out"]["wall"]
                                                    / command_medians["without_out"]["wall"]),
+            # issue 18's figure: the whole command's wall time over the simulation it reports
+            # (engine_seconds), with --out and, the baseline, without
+            "command_with_out_wall_over_engine": (command_medians["with_out"]["wall"]
+                                                  / command_medians["with_out"]["engine_seconds"]),
+            "command_without_out_wall_over_engine": (command_medians["without_out"]["wall"]
+                                                     / command_medians["without_out"]["engine_seconds"]),
         },
         "disk_floor": disk_floor(sum(written.values()), root),
         "command": command_medians,

@@ -25,7 +25,6 @@ import threading
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from itertools import chain
 from json.encoder import encode_basestring_ascii  # what json.dumps encodes text with (ensure_ascii)
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
@@ -95,8 +94,14 @@ def _present(keys: np.ndarray, span: int) -> tuple[np.ndarray, np.ndarray]:
 
 def rendered(parts: Sequence[Part], rows: int) -> str:
     """The text of ``rows`` rows, each the concatenation of its pieces of ``parts``."""
-    # One join of every piece: joining each row first would copy the whole text twice.
-    return "".join(chain.from_iterable(zip(*_columns(parts, rows))))
+    # One join of every piece: joining each row first would copy the whole text twice. The pieces
+    # are laid out row by row with one slice assignment per column, at C speed: interleaving them
+    # with zip and chain cost about as much again as the join's copy (9 against 5 ms a chunk).
+    columns = _columns(parts, rows)
+    pieces = [""] * (rows * len(columns))
+    for k, column in enumerate(columns):
+        pieces[k::len(columns)] = column
+    return "".join(pieces)
 
 
 def rendered_rows(parts: Sequence[Part], rows: int) -> list[str]:
