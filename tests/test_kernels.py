@@ -214,6 +214,31 @@ def test_small_batches_run_the_numpy_rules_by_default(monkeypatch):
         run_batch(study, "dot", load_caregiver("atp"), 1, np.arange(kernels.MIN_ROWS))
 
 
+def test_a_short_run_keeps_from_loading_the_compiled_rules(monkeypatch):
+    """A run that expects fewer than WORTH_LOADING row-trials runs the NumPy rules even on MIN_ROWS
+    rows (loading numba would cost more than it saves), unless a kernel is loaded already."""
+    from babblelab.session import kernels as session_kernels
+
+    if not kernels.on(kernels.MIN_ROWS):
+        pytest.skip(f"the compiled rules are off ({kernels.SWITCH}=numpy)")
+
+    def compiled_rule_ran(*arguments):
+        raise LookupError("the compiled rule ran")
+
+    monkeypatch.setattr(session_kernels, "prompt", compiled_rule_ran)
+    study = default_study().with_overrides(end={"rule": "max_iterations", "max_iterations": 2, "min_iterations": 1})
+    rows = np.arange(kernels.MIN_ROWS)
+    monkeypatch.setitem(kernels._state, "loaded", False)  # as in a process that has loaded no kernel
+    with kernels.expecting(kernels.WORTH_LOADING - 1):
+        assert run_batch(study, "dot", load_caregiver("atp"), 1, rows).iterations.min() == 2
+    with kernels.expecting(kernels.WORTH_LOADING), pytest.raises(LookupError, match="compiled rule ran"):
+        run_batch(study, "dot", load_caregiver("atp"), 1, rows)
+    monkeypatch.setitem(kernels._state, "loaded", True)
+    with kernels.expecting(0), pytest.raises(LookupError, match="compiled rule ran"):
+        run_batch(study, "dot", load_caregiver("atp"), 1, rows)
+    assert kernels._state["expected"] is None  # each block restores the default rule
+
+
 def _record_with_ends(random, trials: int, sessions: int, words: int) -> tuple[np.ndarray, np.ndarray]:
     """A batch's (word, reward) record as the simulator writes it: int8 words and rewards ±1 while
     a session runs, then -1 and 0 from the trial it ended (some never end, some end after one trial)."""

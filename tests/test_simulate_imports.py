@@ -8,6 +8,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 NOT_NEEDED = ("scipy.stats", "scipy.stats._stats_py", "scipy.optimize", "pandas", "matplotlib", "statsmodels", "sqlalchemy",
               "babblelab.server.reminders", "babblelab.analysis")
 
@@ -56,6 +58,33 @@ def test_the_engine_and_the_live_session_import_no_scipy():
     program = ("import sys; import babblelab.simulate.batch, babblelab.session, babblelab.mind.words; "
                "print(sorted(name for name in sys.modules if name.startswith('scipy')))")
     assert printed_by(program).strip() == "[]"
+
+
+# The default command (1,000 sessions a condition), then the same run on the compiled rules.
+DEFAULT_THEN_COMPILED = """
+import contextlib, io, json, sys
+from babblelab import kernels
+from babblelab.cli import main
+from babblelab.simulate.run import simulate, summary
+from babblelab.study import default_study
+printed = io.StringIO()
+with contextlib.redirect_stdout(printed):
+    main(["simulate", "--json", "--no-progress"])
+loaded = "numba" in sys.modules
+with kernels.using(True):
+    compiled = summary(simulate(default_study(), "atp", ["dot", "nondot"], 1000, 0))
+print(json.dumps([kernels.on(1000), loaded, json.loads(printed.getvalue())["conditions"], compiled["conditions"]]))
+"""
+
+
+def test_the_default_simulate_leaves_numba_out_and_gives_the_compiled_rules_results():
+    """`simulate` is too short to pay for loading numba (kernels.WORTH_LOADING): the NumPy rules
+    run, and give the summary the compiled ones give."""
+    on, loaded, numpy_rules, compiled_rules = json.loads(printed_by(DEFAULT_THEN_COMPILED, COMMAND_ENV))
+    if not on:
+        pytest.skip("the compiled rules are off (BABBLELAB_KERNELS=numpy or no numba)")
+    assert not loaded
+    assert numpy_rules == compiled_rules
 
 
 def brentq_bound(t_obs: float, df: float, target: float) -> float:

@@ -24,13 +24,37 @@ CACHE_DIR = Path(sys.prefix) / "var" / "babblelab-numba-cache"
 # compiled rules costs a process about half a second of CPU, more than they save on few rows.
 # Both give the same bits, so the choice changes only the time.
 MIN_ROWS = 1000
+# Loading them costs a process about 0.4 s of CPU however much it then runs (warm cache, default
+# study, 2 cores: importing numba 0.18-0.20 s, the first kernel's cache load with numba's own
+# set-up 0.17 s, each later one 5-10 ms), which the compiled rules win back only on a long run:
+# `simulate --sessions N` took 0.48/0.87 s CPU with the NumPy/compiled rules at N = 1000, 0.84/0.90
+# at 10,000, 1.28/1.06 at 20,000 and 2.73/1.54 at 50,000 (2 conditions, at most 30 trials each).
+# So a run that says how many row-trials it has at most (``expecting``) loads them from this many
+# on (12,500 sessions a condition there; at 12,000 the NumPy rules took 1.01 s against 1.11-1.18 s
+# compiled); a process that has loaded them uses them.
+WORTH_LOADING = 750_000
 _state: dict[str, Any] = {"on": os.environ.get(SWITCH, "numba") != "numpy" and find_spec("numba") is not None,
-                          "min_rows": MIN_ROWS}
+                          "min_rows": MIN_ROWS, "expected": None, "loaded": False}
 
 
 def on(rows: int) -> bool:
     """Whether the rules run compiled for a batch of ``rows`` rows."""
-    return bool(_state["on"]) and rows >= _state["min_rows"]
+    if not _state["on"] or rows < _state["min_rows"]:
+        return False
+    expected = _state["expected"]
+    return expected is None or expected >= WORTH_LOADING or bool(_state["loaded"])
+
+
+@contextmanager
+def expecting(row_trials: int) -> Iterator[None]:
+    """Inside the block, the work ahead is at most ``row_trials`` rows × trials: below
+    ``WORTH_LOADING`` the NumPy rules run, unless the compiled ones are loaded already."""
+    before = _state["expected"]
+    _state["expected"] = row_trials
+    try:
+        yield
+    finally:
+        _state["expected"] = before
 
 
 @contextmanager
@@ -39,7 +63,7 @@ def using(compiled: bool) -> Iterator[None]:
     before = dict(_state)
     if compiled and find_spec("numba") is None:
         raise RuntimeError("numba is not installed, so the compiled rules cannot run")
-    _state.update(on=compiled, min_rows=0)
+    _state.update(on=compiled, min_rows=0, expected=None)
     try:
         yield
     finally:
@@ -122,6 +146,7 @@ class Kernel:
             # error_model="numpy": a division by zero gives inf or NaN, as in the NumPy rules.
             options = {"inline": "always"} if self.inline else {}
             self._compiled = _numba().njit(cache=True, nogil=True, error_model="numpy", **options)(self.function)
+            _state["loaded"] = True
         return self._compiled
 
     def __call__(self, *args: Any) -> Any:

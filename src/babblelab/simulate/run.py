@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from babblelab import kernels
 from babblelab.caregivers import load_caregiver
 from babblelab.errors import UserError
 from babblelab.simulate.parallel import THIS_PROCESS, Workers
@@ -153,7 +154,10 @@ def simulate(study: Study, caregiver: str, conditions: list[str], sessions: int,
     spec = SimulationSpec(study, caregiver, caregiver_params, seed, run.perception, population, record_levels)
     run.started = started = time.perf_counter()
     finished: dict[str, list[BatchResult]] = {name: [] for name in conditions}
-    with Workers(workers, dask_address, WORKER_PRELOAD) as pool:
+    # The chunks run here say how long the run is at most, so a short one keeps from loading the
+    # compiled rules (kernels.WORTH_LOADING); a worker process loads them for its chunks.
+    row_trials = len(conditions) * sessions * study.end.max_iterations
+    with Workers(workers, dask_address, WORKER_PRELOAD) as pool, kernels.expecting(row_trials):
         for result in pool.map(simulate_chunk, spec, plan_chunks(conditions, sessions, pool.capacity)):
             finished[result.condition].append(result)
             if progress is not None:
