@@ -27,9 +27,8 @@ $(STAMP): requirements.lock requirements-build.lock pyproject.toml scripts/insta
 	@# No build isolation: the build uses the setuptools and wheel pinned in requirements.lock, not the newest ones.
 	$(BIN)/pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
 	@# The batch engine's compiled rules build on first use (about 5 s of CPU) and are cached in
-	@# the venv: build them here, so the first simulation or demo is not the one that waits
-	@# (2,000 sessions a condition, so batches still run compiled after sessions end).
-	$(BIN)/babblelab simulate --sessions 2000 --no-progress > /dev/null
+	@# the venv: build them here, so the first long simulation is not the one that waits.
+	$(BIN)/python -m babblelab.simulate.warm
 	touch $@
 
 $(WEB_STAMP): web/package.json web/package-lock.json

@@ -73,17 +73,20 @@ with contextlib.redirect_stdout(printed):
 loaded = "numba" in sys.modules
 with kernels.using(True):
     compiled = summary(simulate(default_study(), "atp", ["dot", "nondot"], 1000, 0))
-print(json.dumps([kernels.on(1000), loaded, json.loads(printed.getvalue())["conditions"], compiled["conditions"]]))
+ran_compiled = "numba" in sys.modules
+print(json.dumps([kernels.on(1000), loaded, ran_compiled, json.loads(printed.getvalue())["conditions"],
+                  compiled["conditions"]]))
 """
 
 
 def test_the_default_simulate_leaves_numba_out_and_gives_the_compiled_rules_results():
     """`simulate` is too short to pay for loading numba (kernels.WORTH_LOADING): the NumPy rules
     run, and give the summary the compiled ones give."""
-    on, loaded, numpy_rules, compiled_rules = json.loads(printed_by(DEFAULT_THEN_COMPILED, COMMAND_ENV))
+    on, loaded, ran_compiled, numpy_rules, compiled_rules = json.loads(printed_by(DEFAULT_THEN_COMPILED, COMMAND_ENV))
     if not on:
         pytest.skip("the compiled rules are off (BABBLELAB_KERNELS=numpy or no numba)")
     assert not loaded
+    assert ran_compiled  # kernels.using(True) overrides the short run's choice, so both rules ran
     assert numpy_rules == compiled_rules
 
 

@@ -34,7 +34,7 @@ MIN_ROWS = 1000
 # compiled); a process that has loaded them uses them.
 WORTH_LOADING = 750_000
 _state: dict[str, Any] = {"on": os.environ.get(SWITCH, "numba") != "numpy" and find_spec("numba") is not None,
-                          "min_rows": MIN_ROWS, "expected": None, "loaded": False}
+                          "min_rows": MIN_ROWS, "expected": None, "loaded": False, "forced": False}
 
 
 def on(rows: int) -> bool:
@@ -42,7 +42,7 @@ def on(rows: int) -> bool:
     if not _state["on"] or rows < _state["min_rows"]:
         return False
     expected = _state["expected"]
-    return expected is None or expected >= WORTH_LOADING or bool(_state["loaded"])
+    return bool(_state["forced"]) or expected is None or expected >= WORTH_LOADING or bool(_state["loaded"])
 
 
 @contextmanager
@@ -59,11 +59,12 @@ def expecting(row_trials: int) -> Iterator[None]:
 
 @contextmanager
 def using(compiled: bool) -> Iterator[None]:
-    """Run the rules compiled (for batches of any size) or in NumPy inside the block (tests compare the two)."""
-    before = dict(_state)
+    """Run the rules compiled (for batches of any size, however short the run says it is) or in
+    NumPy inside the block (tests compare the two)."""
+    before = {key: value for key, value in _state.items() if key != "loaded"}  # loaded stays loaded
     if compiled and find_spec("numba") is None:
         raise RuntimeError("numba is not installed, so the compiled rules cannot run")
-    _state.update(on=compiled, min_rows=0, expected=None)
+    _state.update(on=compiled, min_rows=0, forced=True)
     try:
         yield
     finally:
