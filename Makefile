@@ -48,7 +48,7 @@ wheel: install web
 SYSTEM_PACKAGES := chromium:chromium nginx:nginx-light systemd-analyze:systemd openssl:openssl
 system-deps:
 	@missing=""; for pair in $(SYSTEM_PACKAGES); do command -v $${pair%%:*} >/dev/null 2>&1 || missing="$$missing $${pair#*:}"; done; \
-	if [ -n "$$missing" ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; fi
+	if [ -n "$$missing" ]; then sh scripts/apt-install.sh $$missing; fi
 
 # The Reachy Mini SDK in its own environment (it pins numpy, protobuf and mujoco of its own).
 # Its PyGObject and pycairo build from source (a C compiler, pkg-config) against these Debian packages; unshare and ip
@@ -61,8 +61,7 @@ REACHY_DEBIAN := gcc pkg-config libcairo2-dev libgirepository1.0-dev gir1.2-gstr
 reachy: $(REACHY_STAMP)
 
 reachy-system-deps:
-	@missing=""; for package in $(REACHY_DEBIAN); do dpkg -s $$package >/dev/null 2>&1 || missing="$$missing $$package"; done; \
-	if [ -n "$$missing" ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; fi
+	@sh scripts/apt-install.sh $(REACHY_DEBIAN)
 
 $(REACHY_STAMP): requirements-reachy.lock requirements-build.lock scripts/install-locked.sh
 	$(MAKE) --no-print-directory reachy-system-deps
@@ -92,16 +91,24 @@ lint-python: install
 	$(BIN)/ruff check src bench tests
 	$(BIN)/mypy
 
+test-web: $(WEB_STAMP)
+	cd web && npm test --silent
+
 lint: lint-python $(WEB_STAMP)
 	cd web && npm run typecheck --silent
 
 # Most tests mostly wait (on servers, browsers, databases), so they run in TEST_WORKERS processes,
-# a file per worker; the tests marked `timing` measure the clock or a robot's motion and run
-# alone afterwards, where the others' load cannot fail them. TEST_WORKERS=0 runs all in one process.
-TEST_WORKERS ?= 2
+# a file per worker: on 2 cores a fresh clone's took 13 min in two workers, 9.3 min in four (the
+# cores busy 55 % of it). The tests marked `timing` measure the clock or a robot's motion and run alone
+# afterwards, where the others' load cannot fail them. TEST_WORKERS=0 runs all in one process.
+TEST_WORKERS ?= 4
 PYTEST := $(BIN)/pytest -q -p no:cacheprovider
-test: install web system-deps postgres reachy reachy2 lint-python
-	cd web && npm test --silent
+# What the tests need is made PREPARE_JOBS at a time (the installs wait on the network and the disk
+# as much as they compute); Debian's packages go one apt at a time (scripts/apt-install.sh).
+PREPARE_JOBS ?= 3
+TEST_NEEDS := install web system-deps postgres reachy reachy2 lint-python test-web
+test:
+	@$(MAKE) --no-print-directory -j$(PREPARE_JOBS) --output-sync=target $(TEST_NEEDS)
 	@export BABBLELAB_TEST_POSTGRES_URL=$$(cat $(POSTGRES_URL_FILE)); \
 	$(PYTEST) -n $(TEST_WORKERS) --dist loadfile -m "not timing" --durations=30; parallel=$$?; \
 	$(PYTEST) -m timing --durations=10; alone=$$?; \

@@ -12,7 +12,7 @@ DB=babblelab_test
 
 # A machine without PostgreSQL gets Debian's (its package makes and starts the main cluster).
 if ! command -v pg_lsclusters >/dev/null 2>&1 || [ ! -d "/etc/postgresql/$VERSION/$CLUSTER" ]; then
-    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "postgresql-$VERSION" >/dev/null
+    sh "$(dirname "$0")/apt-install.sh" "postgresql-$VERSION"
 fi
 if ! pg_lsclusters -h | awk -v v="$VERSION" -v c="$CLUSTER" '$1==v && $2==c {print $4}' | grep -q online; then
     pg_ctlcluster "$VERSION" "$CLUSTER" start

@@ -1,6 +1,6 @@
 """Fixtures of the end-to-end tests: a built web app, a real ``babblelab serve`` on a
-fresh SQLite file, studies created with ``babblelab study create``, and Debian's
-headless Chromium driven by Playwright (never a downloaded browser).
+fresh SQLite file, studies created with ``babblelab study create`` (run in the test process),
+and Debian's headless Chromium driven by Playwright (never a downloaded browser).
 
 Nothing here is mocked: the browser talks HTTP to the server subprocess, and the
 tests read what the server committed from the same database URL.
@@ -8,17 +8,21 @@ tests read what the server committed from the same database URL.
 
 from __future__ import annotations
 
+import io
 import os
 import shutil
 import socket
 import subprocess
 import time
 from collections.abc import Iterator
+from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 
 import httpx
 import pytest
 from e2e_support import AXE_JS, BABBLELAB, CHROMIUM, CHROMIUM_ARGS, Server, Study, listens_on
+
+from babblelab import cli
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 WEB_DIR = REPO_ROOT / "web"
@@ -95,10 +99,13 @@ def create_study(db_url: str, workdir: Path, slug: str, condition: str, iteratio
                              godspeed=str(godspeed).lower(), language=language) + extra
     path = workdir / f"{slug}.toml"
     path.write_text(toml)
-    out = subprocess.run([BABBLELAB, "study", "create", str(path), "--db", db_url],
-                         capture_output=True, text=True, check=False)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.strip().splitlines()[-1] == slug
+    # The command runs in this process: as a child it paid ~0.6 s of imports per study, nine of
+    # them per worker. The server reads studies from the database, so it sees them either way.
+    out, err = io.StringIO(), io.StringIO()
+    with redirect_stdout(out), redirect_stderr(err):
+        code = cli.main(["study", "create", str(path), "--db", db_url])
+    assert code == 0, err.getvalue()
+    assert out.getvalue().strip().splitlines()[-1] == slug
     return Study(slug, condition, toml)
 
 
