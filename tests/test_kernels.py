@@ -197,8 +197,10 @@ def test_the_switch_chooses_which_rules_run(monkeypatch):
         assert run_batch(study, "dot", load_caregiver("atp"), 1, np.arange(5)).iterations.min() > 0
 
 
-def test_small_batches_run_the_numpy_rules_by_default(monkeypatch):
-    """A live session (a batch of one) never loads numba: below MIN_ROWS rows the NumPy rules run."""
+@pytest.fixture
+def two_trial_study_whose_compiled_prompt_raises(monkeypatch):
+    """A study of two trials a session, with the compiled prompt rule replaced by one that raises
+    LookupError, so a batch tells which rules it ran."""
     from babblelab.session import kernels as session_kernels
 
     if not kernels.on(kernels.MIN_ROWS):
@@ -208,25 +210,22 @@ def test_small_batches_run_the_numpy_rules_by_default(monkeypatch):
         raise LookupError("the compiled rule ran")
 
     monkeypatch.setattr(session_kernels, "prompt", compiled_rule_ran)
-    study = default_study().with_overrides(end={"rule": "max_iterations", "max_iterations": 2, "min_iterations": 1})
+    return default_study().with_overrides(end={"rule": "max_iterations", "max_iterations": 2, "min_iterations": 1})
+
+
+def test_small_batches_run_the_numpy_rules_by_default(two_trial_study_whose_compiled_prompt_raises):
+    """A live session (a batch of one) never loads numba: below MIN_ROWS rows the NumPy rules run."""
+    study = two_trial_study_whose_compiled_prompt_raises
     assert run_batch(study, "dot", load_caregiver("atp"), 1, np.arange(kernels.MIN_ROWS - 1)).iterations.min() == 2
     with pytest.raises(LookupError, match="compiled rule ran"):
         run_batch(study, "dot", load_caregiver("atp"), 1, np.arange(kernels.MIN_ROWS))
 
 
-def test_a_short_run_keeps_from_loading_the_compiled_rules(monkeypatch):
+def test_a_short_run_keeps_from_loading_the_compiled_rules(two_trial_study_whose_compiled_prompt_raises,
+                                                           monkeypatch):
     """A run that expects fewer than WORTH_LOADING row-trials runs the NumPy rules even on MIN_ROWS
     rows (loading numba would cost more than it saves), unless a kernel is loaded already."""
-    from babblelab.session import kernels as session_kernels
-
-    if not kernels.on(kernels.MIN_ROWS):
-        pytest.skip(f"the compiled rules are off ({kernels.SWITCH}=numpy)")
-
-    def compiled_rule_ran(*arguments):
-        raise LookupError("the compiled rule ran")
-
-    monkeypatch.setattr(session_kernels, "prompt", compiled_rule_ran)
-    study = default_study().with_overrides(end={"rule": "max_iterations", "max_iterations": 2, "min_iterations": 1})
+    study = two_trial_study_whose_compiled_prompt_raises
     rows = np.arange(kernels.MIN_ROWS)
     monkeypatch.setitem(kernels._state, "loaded", False)  # as in a process that has loaded no kernel
     with kernels.expecting(kernels.WORTH_LOADING - 1):
@@ -237,6 +236,9 @@ def test_a_short_run_keeps_from_loading_the_compiled_rules(monkeypatch):
     with kernels.expecting(0), pytest.raises(LookupError, match="compiled rule ran"):
         run_batch(study, "dot", load_caregiver("atp"), 1, rows)
     assert kernels._state["expected"] is None  # each block restores the default rule
+    monkeypatch.setitem(kernels._state, "loaded", False)
+    with kernels.using(True), kernels.expecting(0), pytest.raises(LookupError, match="compiled rule ran"):
+        run_batch(study, "dot", load_caregiver("atp"), 1, rows)  # forced on, however short the run
 
 
 def _record_with_ends(random, trials: int, sessions: int, words: int) -> tuple[np.ndarray, np.ndarray]:
