@@ -16,7 +16,9 @@ def initial_weights(rng: np.random.Generator, n_features: int, n_needs: int, sca
 
 def internal_state_prediction(weights: np.ndarray, vf: np.ndarray) -> np.ndarray:
     """ISP_j = Σ_i W_ij · VF_i."""
-    return vf @ weights
+    # einsum, as for the table's ISPs (sift.stimulus): BLAS's summation order depends on the
+    # processor's kernels, which would make a replay on another machine differ in the last bit.
+    return np.einsum("...f,fn->...n", vf, weights)
 
 
 def widrow_hoff(weights: np.ndarray, vf: np.ndarray, ris: np.ndarray, learning_rate: float) -> np.ndarray:
