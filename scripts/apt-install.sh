@@ -14,7 +14,7 @@ missing_of() {
 }
 
 [ -n "$(missing_of "$@")" ] || exit 0
-exec 9>/var/lock/babblelab-apt.lock
+exec 9>"${TMPDIR:-/tmp}/babblelab-apt.lock"  # /tmp exists on every machine; /var/lock not in every container
 flock 9
 missing=$(missing_of "$@")  # another caller may have installed them while this one waited
 [ -n "$missing" ] || exit 0
