@@ -166,15 +166,6 @@ def by_session(batch: ProgrammeBatch) -> list[dict]:
 
 
 # --------------------------------------------------------------------------- simulate and power
-def simulate_programme(study: Study, caregiver: str, conditions: list[str], participants: int, seed: int,
-                       forgetting: Forgetting, perception: str | None = None, caregiver_params: dict | None = None,
-                       population=None) -> dict:
-    """Every condition's participants through the whole programme; the SIMULATED means by session."""
-    batches = run_programme(study, caregiver, conditions, participants, seed, forgetting, perception,
-                            caregiver_params, population)
-    return programme_report(study, caregiver, seed, participants, forgetting, batches)
-
-
 def run_programme(study: Study, caregiver: str, conditions: list[str], participants: int, seed: int,
                   forgetting: Forgetting, perception: str | None = None, caregiver_params: dict | None = None,
                   population=None, memories: bool = False) -> dict[str, ProgrammeBatch]:
