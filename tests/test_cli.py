@@ -304,6 +304,14 @@ def run_export(workdir: Path) -> None:
     assert (workdir / "export" / "data" / "events.jsonl").is_file()
 
 
+def test_an_export_into_a_folder_that_cannot_be_made_is_a_clear_error(tmp_path: Path) -> None:
+    url = _study_db(tmp_path)
+    (tmp_path / "a-file").write_text("not a folder")
+    result = babblelab("export", STUDY_CREATED, "--db", url, "--out", "a-file/export", cwd=tmp_path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert result.stderr.startswith("babblelab: error: cannot write a-file/export: ")
+
+
 def run_backup_restore(workdir: Path) -> None:
     url = _study_db(workdir)
     made = json.loads(succeeds("backup", "--db", url, "--out", "backup.db", cwd=workdir))

@@ -130,3 +130,15 @@ def test_a_fresh_robots_programme_out_has_no_probes_and_no_memory(tmp_path, caps
     assert not list((out / DATA_FOLDER).glob("*_description-probes_data.csv"))
     assert {row["programme_session"] for row in table(out, "sessions")} == {"1", "2", "3"}
     assert not any("robot_memory" in log[0].data for log in logs(out).values())
+
+
+def test_a_programme_out_folder_that_cannot_be_written_is_a_clear_error(tmp_path: Path, capsys) -> None:
+    config = tmp_path / "programme.toml"
+    config.write_text(PROGRAMME.format(robot="persistent", probes=3))
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    out = blocker / "out"
+    assert main(["simulate", "--config", str(config), "--sessions", "2", "--out", str(out), "--no-progress"]) == 2
+    error = capsys.readouterr().err
+    assert error.startswith(f"babblelab: error: cannot write {out}: ") and "Traceback" not in error
+    assert blocker.read_text() == "not a folder"

@@ -24,16 +24,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from babblelab.errors import UserError
+    from babblelab.errors import writing_to
     from babblelab.store.db import open_read_only
     from babblelab.store.export import export_study
 
     engine = open_read_only(args.db)  # an export writes nothing into the database, so it reads read-only storage
     try:
-        counts = export_study(engine, args.study, args.out, include_pilot=args.include_pilot,
-                              include_external_ids=args.include_external_ids)
-    except OSError as error:
-        raise UserError(f"cannot write {args.out}: {error}") from None
+        with writing_to(args.out):
+            counts = export_study(engine, args.study, args.out, include_pilot=args.include_pilot,
+                                  include_external_ids=args.include_external_ids)
     finally:
         engine.dispose()
     print(json.dumps({"out": args.out, **counts}))

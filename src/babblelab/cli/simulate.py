@@ -10,7 +10,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from babblelab.errors import UserError
+from babblelab.errors import UserError, writing_to
 
 
 def register(subparsers) -> None:
@@ -200,10 +200,8 @@ def run(args) -> int:
     with stage("summarising", not args.no_progress):
         report = summary(result, started)
     if args.out:
-        try:
+        with writing_to(args.out):
             report = _write_out(Path(args.out), study, result, report, started, not args.no_progress)
-        except OSError as error:  # a folder that cannot be made or written, a full disk
-            raise UserError(f"cannot write {args.out}: {error}") from None
     if args.json:
         print(json.dumps(report))
     else:
@@ -242,10 +240,8 @@ def _run_programme(args, study, conditions: list[str]) -> int:
                             parse_params(args.caregiver_param), population, memories=bool(args.out))
     report = programme_report(study, caregiver, args.seed, args.sessions, forgetting, batches)
     if args.out:
-        try:
+        with writing_to(args.out):
             _write_programme_out(Path(args.out), study, batches, report, not args.no_progress)
-        except OSError as error:  # a folder that cannot be made or written, a full disk
-            raise UserError(f"cannot write {args.out}: {error}") from None
     if args.json:
         print(json.dumps(report, allow_nan=False))
     else:
