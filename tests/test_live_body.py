@@ -250,3 +250,80 @@ def test_serve_body_overrules_the_study_body_table(tmp_path):
     assert overruled == []
     assert len(own) == 1 and own[0]["body"] == "reachy-mini" and own[0]["connected"] is False
     assert "does not answer" in own[0]["detail"]
+
+
+PROBED_TOML = """
+slug = "probed"
+title = "Programme with retention probes, on the robot"
+seed = 3
+
+[end]
+rule = "max_iterations"
+max_iterations = 2
+min_iterations = 1
+
+[questionnaires]
+sam = false
+likert = false
+comments = false
+
+[programme]
+sessions = 2
+every_days = 2
+window_days = 1
+retention_trials = 2
+"""
+
+
+def _join_probed(client, code: str) -> tuple[dict, dict]:
+    joined = client.post("/api/studies/probed/join", json={"invite": code}).json()
+    headers = bearer(joined["session_token"])
+    client.post("/api/session/consent", headers=headers, json={})
+    return joined, headers
+
+
+def _said_words(caplog) -> list[str]:
+    """The words the stage had the body say, in order (its log line for each)."""
+    return [record.args[1] for record in caplog.records if record.name == "babblelab.bodies"
+            and record.getMessage().startswith("reachy-mini said")]
+
+
+def test_the_robot_says_the_retention_probes_words_so_the_page_does_not(simulated_mini, tmp_path, caplog,
+                                                                          clear_of_midnight):
+    from babblelab.store import open_store, repo
+    from babblelab.store.db import session_factory
+    from server_helpers import days_pass
+
+    url = f"sqlite:///{tmp_path / 'probed.sqlite'}"
+    create_study(url, PROBED_TOML)
+    engine = open_store(url)
+    with session_factory(engine)() as db, db.begin():
+        code, participant = repo.create_invite(db, repo.study_by_slug(db, "probed"))
+        participant_id = participant.id
+    engine.dispose()
+    caplog.set_level("INFO", logger="babblelab.bodies")
+    with app_client(url, tmp_path / "audio", body=f"reachy-mini=unix:{simulated_mini.address.socket}") as client:
+        stage = client.app.state.service.bodies.overriding
+        first, headers = _join_probed(client, code)
+        state = client.get("/api/session", headers=headers).json()
+        while state["phase"] == "trial":
+            _give(client, first["session_token"], url, first["session_id"], want_sad=False)
+            state = client.get("/api/session", headers=headers).json()
+        assert stage.wait_idle(60)
+        days_pass(url, participant_id, 2)
+
+        _second, headers = _join_probed(client, code)
+        state = client.get("/api/session", headers=headers).json()
+        client.get("/api/session", headers=headers)  # a reload: the word is not said twice
+        assert state["phase"] == "probe" and state["probe"]["spoken_by_robot"] is True
+        words = [state["probe"]["word"]]
+        reply = client.post("/api/session/probe", headers=headers, json={"probe": 1, "object": "cookie"}).json()
+        assert reply["next_probe"]["spoken_by_robot"] is True
+        words.append(reply["next_probe"]["word"])
+        reply = client.post("/api/session/probe", headers=headers, json={"probe": 2, "object": "cookie"}).json()
+        assert reply["next_probe"] is None and reply["next"]["spoken_by_robot"] is True
+        words.append(reply["next"]["word"])
+        assert stage.wait_idle(60)
+    said = _said_words(caplog)
+    assert len(said) == 2 + 3, said  # session 1's two prompts, the two probes and the first training prompt
+    assert said[2:] == words

@@ -4,7 +4,7 @@
  */
 import { ApiClient, ApiError, NetworkError } from './api';
 import { AudioPlayer } from './audio';
-import { EMPTY_PROGRESS, nextQuestionnaireStep, parseProgress, screenFor, type LocalProgress, type PageRuntime, type QuestionnaireStep, type Screen } from './flow';
+import { EMPTY_PROGRESS, nextQuestionnaireStep, parseProgress, pendingOf, screenFor, type LocalProgress, type PageRuntime, type QuestionnaireStep, type Screen } from './flow';
 import { h, LiveRegion } from './dom';
 import { t, useLanguage } from './i18n';
 import { ParticipantProblem, problemMessage } from './problems';
@@ -57,27 +57,6 @@ export const RETURN_DELAY_MS = 5000;
 
 /** How long a retention probe's neutral "answer saved" shows before the next word. */
 export const PROBE_PAUSE_MS = 1200;
-
-/** What waits for an object: a training trial's prompt or a retention probe (which gets no feedback). */
-interface Pending {
-  /** Unique within the session: which prompt a spoken word or a reaction time belongs to. */
-  key: string;
-  probe: { number: number; of: number } | null;
-  iteration: number;
-  word: string;
-  audio_url: string;
-  spoken_by_robot: boolean;
-}
-
-function pendingOf(server: SessionState | null): Pending | null {
-  if (server?.probe) {
-    const p = server.probe;
-    return { key: `probe ${p.probe}`, probe: { number: p.probe, of: p.of }, iteration: 0, word: p.word, audio_url: p.audio_url, spoken_by_robot: false };
-  }
-  const prompt = server?.prompt;
-  if (!prompt) return null;
-  return { key: `trial ${prompt.iteration}`, probe: null, iteration: prompt.iteration, word: prompt.word, audio_url: prompt.audio_url, spoken_by_robot: prompt.spoken_by_robot ?? false };
-}
 
 /** The panel says this person has finished the study before (a join answered 409). */
 class AlreadyTakenPart extends Error {}

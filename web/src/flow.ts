@@ -109,3 +109,24 @@ export function parseProgress(raw: string | null): LocalProgress {
 function isStep(value: unknown): value is QuestionnaireStep {
   return QUESTIONNAIRE_STEPS.includes(value as QuestionnaireStep);
 }
+
+/** What waits for an object: a training trial's prompt or a retention probe (which gets no feedback). */
+export interface Pending {
+  /** Unique within the session: which prompt a spoken word or a reaction time belongs to. */
+  key: string;
+  probe: { number: number; of: number } | null;
+  iteration: number;
+  word: string;
+  audio_url: string;
+  spoken_by_robot: boolean;
+}
+
+export function pendingOf(server: SessionState | null): Pending | null {
+  if (server?.probe) {
+    const p = server.probe;
+    return { key: `probe ${p.probe}`, probe: { number: p.probe, of: p.of }, iteration: 0, word: p.word, audio_url: p.audio_url, spoken_by_robot: p.spoken_by_robot ?? false };
+  }
+  const prompt = server?.prompt;
+  if (!prompt) return null;
+  return { key: `trial ${prompt.iteration}`, probe: null, iteration: prompt.iteration, word: prompt.word, audio_url: prompt.audio_url, spoken_by_robot: prompt.spoken_by_robot ?? false };
+}

@@ -357,6 +357,8 @@ export interface ProbePrompt {
   of: number;
   word: string;
   audio_url: string;
+  /** A robot body says this word on its own speaker (serve --body, or the study's [body]): the page plays it only when asked again. */
+  spoken_by_robot?: boolean;
 }
 
 export interface ProbeRequest {
@@ -408,7 +410,7 @@ export interface Prompt {
   iteration: number;
   word: string;
   audio_url: string;
-  /** A robot body says this word on its own speaker (serve --body): the page plays it only when asked again. */
+  /** A robot body says this word on its own speaker (serve --body, or the study's [body]): the page plays it only when asked again. */
   spoken_by_robot?: boolean;
 }
 

@@ -1,5 +1,5 @@
 import { describe, expect, it } from 'vitest';
-import { EMPTY_PROGRESS, nextQuestionnaireStep, parseProgress, screenFor, type LocalProgress, type PageRuntime } from '../src/flow';
+import { EMPTY_PROGRESS, nextQuestionnaireStep, parseProgress, pendingOf, screenFor, type LocalProgress, type PageRuntime } from '../src/flow';
 import type { Study } from '../src/types';
 import { server, study } from './support';
 
@@ -107,5 +107,21 @@ describe('with Godspeed', () => {
     expect(screenFor(q, { ...read, questionnaireStep: 'godspeed' }, fresh)).toBe('godspeed');
     const without = server({ phase: 'questionnaire', prompt: null });
     expect(screenFor(without, { ...read, questionnaireStep: 'godspeed' }, fresh)).toBe('sam');
+  });
+});
+
+describe('pendingOf', () => {
+  const probe = { probe: 2, of: 3, word: 'baba', audio_url: '/b' };
+
+  it('is the waiting probe before any training prompt, keyed apart from the trials', () => {
+    const pending = pendingOf(server({ iteration: 0, phase: 'probe', prompt: null, probe }));
+    expect(pending).toMatchObject({ key: 'probe 2', probe: { number: 2, of: 3 }, word: 'baba', spoken_by_robot: false });
+    expect(pendingOf(server({}))).toMatchObject({ key: 'trial 1', probe: null, iteration: 1, word: 'nana' });
+    expect(pendingOf(server({ prompt: null, probe: null }))).toBeNull();
+  });
+
+  it('leaves the word to the robot at the table when it says it, for a probe as for a trial', () => {
+    expect(pendingOf(server({ iteration: 0, phase: 'probe', prompt: null, probe: { ...probe, spoken_by_robot: true } }))?.spoken_by_robot).toBe(true);
+    expect(pendingOf(server({ prompt: { iteration: 1, word: 'nana', audio_url: '/a', spoken_by_robot: true } }))?.spoken_by_robot).toBe(true);
   });
 });

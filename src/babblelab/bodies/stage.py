@@ -46,7 +46,7 @@ class BodyStage:
         self.reconnect_s = RECONNECT_S
         self._error = "not connected yet"
         self._told: dict[str, bool] = {}  # session token -> the status its log last recorded
-        self._said: dict[str, int] = {}  # session token -> the iteration whose word was said
+        self._said: dict[str, str] = {}  # session token -> the prompt whose word was said last
         self._cues: queue.Queue[Cue | None] = queue.Queue(QUEUE_LIMIT)
         self._worker = threading.Thread(target=self._run, name="body-stage", daemon=True)
         self._worker.start()
@@ -75,11 +75,12 @@ class BodyStage:
     def show(self, token: str, expression: str) -> None:
         self._put(Cue(token, "expression", expression))
 
-    def babble(self, token: str, iteration: int, word: str) -> None:
-        """Say the prompt's word once per iteration (the state is read again on every reload)."""
-        if self._said.get(token) == iteration:
+    def babble(self, token: str, prompt: str, word: str) -> None:
+        """Say the word of ``prompt`` ("trial 3", "probe 1") once, however often the state is read
+        again (every reload)."""
+        if self._said.get(token) == prompt:
             return
-        self._said[token] = iteration
+        self._said[token] = prompt
         self._put(Cue(token, "word", word))
 
     def close(self) -> None:
@@ -134,7 +135,9 @@ class BodyStage:
                         lag, rms = best_lag(done.commanded, done.measured)
                         log.info("%s played %s: %.1f° RMS from its targets, %.2f s late", body.name, cue.what, rms, lag)
                 else:
-                    body.say(cue.what, speak_word(cue.what))
+                    said = body.say(cue.what, speak_word(cue.what))
+                    log.info("%s said %r (%.2f s%s)", body.name, said.word, said.seconds,
+                             "" if said.on_body else ", left to the browser")
             except BodyLost as lost:
                 self._lose(str(lost))
             except SpeechError as error:

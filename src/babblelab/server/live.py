@@ -296,14 +296,17 @@ class LiveService:
     def state(self, token: str) -> SessionState:
         study, state = self._operate(token, lambda ctx: (ctx.study, self._state(ctx)), fast=False)
         if state.consented:
-            self._say(study, token, state.prompt)
+            self._say(study, token, state.probe or state.prompt)
         return state
 
-    def _say(self, study: Study, token: str, prompt: Prompt | None) -> None:
-        """A robot body says the word the browser is about to show, after the commit that chose it."""
+    def _say(self, study: Study, token: str, prompt: Prompt | ProbePrompt | None) -> None:
+        """A robot body says the word the browser is about to show, after the commit that chose it:
+        a training prompt's, and a retention probe's too, since a probe asks for what the robot's
+        own voice taught."""
         stage = self.bodies.for_study(study)
         if stage is not None and prompt is not None:
-            stage.babble(token, prompt.iteration, prompt.word)
+            which = f"probe {prompt.probe}" if isinstance(prompt, ProbePrompt) else f"trial {prompt.iteration}"
+            stage.babble(token, which, prompt.word)
             prompt.spoken_by_robot = stage.speaks
 
     def consent(self, token: str) -> SessionState:
@@ -368,10 +371,10 @@ class LiveService:
                 raise RuntimeError("a probe's answer appended no event")
             return reply
 
-        # A robot body keeps quiet during the probes (the page says their words): it only shows
-        # expressions and says training prompts, and a probe has neither.
+        # A robot body says the next probe's word, or the first training prompt's; it shows no
+        # expression, as a probe has none.
         study, reply = self._operate(token, lambda ctx: (ctx.study, op(ctx)))
-        self._say(study, token, reply.next)
+        self._say(study, token, reply.next_probe or reply.next)
         return reply
 
     def questionnaire(self, token: str, request: QuestionnaireRequest) -> SessionState:

@@ -167,12 +167,16 @@ class BodyView(BaseModel):
     expressions: dict[str, GestureOut] = Field(description="sad, happy_arms, head_nod and antenna_wag.")
 
 
+def _spoken_by_robot() -> Any:
+    return Field(False, description="A robot body says this word on its own speaker (serve --body, or the "
+                                    "study's [body]): the page plays it only when asked again.")
+
+
 class Prompt(BaseModel):
     iteration: int = Field(description="Trial number, from 1.")
     word: str
     audio_url: str
-    spoken_by_robot: bool = Field(False, description="A robot body says this word on its own speaker "
-                                                     "(serve --body): the page plays it only when asked again.")
+    spoken_by_robot: bool = _spoken_by_robot()
 
 
 class GiveResponse(BaseModel):
@@ -191,6 +195,7 @@ class ProbePrompt(BaseModel):
     of: int = Field(description="How many probes the session opens with.")
     word: str
     audio_url: str
+    spoken_by_robot: bool = _spoken_by_robot()
 
 
 class ProbeResponse(BaseModel):
