@@ -91,6 +91,8 @@ def test_cli_bad_input_is_one_clear_line_and_a_nonzero_exit(arguments, message, 
     assert result.returncode != 0
     assert "Traceback" not in result.stderr
     assert message in result.stderr
-    assert len(result.stderr.strip().splitlines()) <= 10  # argparse adds its usage lines
+    # argparse puts its usage (a line per few options, however many a command has) before the one line
+    said = [line for line in result.stderr.strip().splitlines() if not line.startswith(("usage:", " "))]
+    assert len(said) == 1, result.stderr
     if "invalid choice" not in message:
         assert len(result.stderr.strip().splitlines()) == 1

@@ -98,6 +98,12 @@ OPTIONS = (PERSEVERATION, LAPSE)
 FORGET_COUNTER = 2**40
 
 
+def per_row(retained, ndim: int):
+    """``forget``'s share as it broadcasts over a table with the participants on its first axis:
+    a float as it is, one share per participant as a column of ``ndim`` axes."""
+    return retained if np.ndim(retained) == 0 else np.asarray(retained, dtype=float).reshape((-1,) + (1,) * (ndim - 1))
+
+
 class BatchCaregiver:
     """A caregiver model for a whole batch; rows index the batch's sessions.
 
@@ -161,8 +167,10 @@ class BatchCaregiver:
 
     def forget(self, retained: float) -> None:
         """Between two sessions of a programme, everything learned decays towards what the model
-        knew before its first trial, keeping the share ``retained`` (1: nothing forgotten, 0: all).
-        A model without learned values has nothing to forget; a learning one must say how it forgets."""
+        knew before its first trial, keeping the share ``retained`` (1: nothing forgotten, 0: all):
+        one share for every participant, or an array of one per participant (their days since their
+        last session differ when some came late or missed one). A model without learned values has
+        nothing to forget; a learning one must say how it forgets."""
         if type(self).learn is not BatchCaregiver.learn:
             raise UserError(f"caregiver {self.name} cannot be simulated over a programme: it does not say how it "
                             "forgets between sessions (BatchCaregiver.forget; docs/model.md)")
@@ -171,7 +179,7 @@ class BatchCaregiver:
         """A seeded draw per session and entry: True with chance ``retained`` (discrete memories forget this way)."""
         size = int(np.prod(shape[1:]))
         u = self.streams.uniform("caregiver", np.arange(len(self.sessions)), FORGET_COUNTER, np.arange(size))
-        return (u < retained).reshape(shape)
+        return (u < per_row(retained, 2)).reshape(shape)
 
     def _select(self, rows):
         """``rows`` for plain gathers, or a slice while every session is in the step (no copy)."""

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from babblelab import kernels
-from babblelab.caregivers.base import LAPSE, BatchCaregiver, Parameter
+from babblelab.caregivers.base import LAPSE, BatchCaregiver, Parameter, per_row
 from babblelab.memory import BlockPool, zeroed_tables
 from babblelab.mind.feedback import POSITIVE
 from babblelab.mind.rowwise import row_any, row_max, row_sum
@@ -146,7 +146,7 @@ class AssociativeCaregiver(BatchCaregiver):
 
     def forget(self, retained):
         """V decays towards its starting 0, keeping the share ``retained``."""
-        self.values *= retained
+        self.values *= per_row(retained, self.values.ndim)
 
 
 class ATPCaregiver(BatchCaregiver):
@@ -312,14 +312,22 @@ class ATPCaregiver(BatchCaregiver):
     def forget(self, retained):
         """Between sessions every trace (R, E and M) decays towards its starting 0, keeping the share
         ``retained``: the per-trial forgetting's own mechanism, the stored scales, applied once."""
-        if retained < 1e-100:  # all but nothing kept: start afresh (the identities of E would not follow a 0)
-            for table in (self.retrospective, self.expectancy, self.mediation, self.identity_sum, self.expecting):
-                table[...] = 0.0
-            self.scale_r[:], self.scale_p[:] = 1.0, 1.0
-            return
-        self.scale_r *= retained
-        self.scale_p *= retained
+        kept = np.broadcast_to(np.asarray(retained, dtype=float), self.scale_r.shape)
+        lost = kept < 1e-100  # all but nothing kept: start afresh (the identities of E would not follow a 0)
+        if lost.any():
+            self._start_afresh(np.flatnonzero(lost))
+        self.scale_r[~lost] *= kept[~lost]
+        self.scale_p[~lost] *= kept[~lost]
         self._fold_tiny_scales(self._every_row)
+
+    def _start_afresh(self, rows: np.ndarray) -> None:
+        """Rows ``rows`` know nothing: every trace 0 and both scales 1, as after ``reset``."""
+        self.retrospective[rows] = 0.0
+        self.expectancy.reshape(len(self.sessions), self.n_words, len(POSITIVE))[rows] = 0.0
+        self.mediation[:, :, rows] = 0.0
+        self.identity_sum[:, rows] = 0.0
+        self.expecting[rows] = 0.0
+        self.scale_r[rows], self.scale_p[rows] = 1.0, 1.0
 
     def _forget(self, rows) -> np.ndarray | None:
         at = self._select(rows)

@@ -8,11 +8,14 @@ from babblelab.cli.simulate import (
     add_caregiver_options,
     add_execution_options,
     add_programme_options,
+    attendance_of,
+    attendance_phrase,
     caregiver_choice,
     forgetting_of,
     load_config,
     parse_params,
     progress_bar,
+    refuse_programme_options,
 )
 from babblelab.errors import UserError
 
@@ -82,8 +85,7 @@ def run(args) -> int:
                          args.seed, args.studies, args.bootstrap_resamples, population)
     if study.programme.enabled:
         return _run_programme(args, design, n_values)
-    if args.half_life_days is not None:
-        raise UserError("--half-life-days is for programme studies ([programme] sessions > 1)")
+    refuse_programme_options(args)
     update, close = progress_bar(args.studies * len(n_values), not args.no_progress, "study", "simulating studies")
     try:
         result = simulate_power(design, n_values, args.alpha, workers, args.dask, on_progress=update)
@@ -105,7 +107,7 @@ def _run_programme(args, design, n_values: list[int]) -> int:
 
     if args.out or args.bootstrap_resamples:
         raise UserError("--out and --bootstrap-resamples are not offered for a programme yet; --json prints the table")
-    output = programme_power(design, n_values, args.alpha, forgetting_of(args))
+    output = programme_power(design, n_values, args.alpha, forgetting_of(args), attendance_of(args))
     if args.json:
         print(json.dumps(output, allow_nan=False))
         return 0
@@ -113,7 +115,7 @@ def _run_programme(args, design, n_values: list[int]) -> int:
     print(f"SIMULATED power by programme session, study {output['study']} ({output['dot']} vs {output['nondot']}), "
           f"caregiver {output['caregiver']}, {output['studies']} studies per N, Welch's t, alpha {output['alpha']:g}; "
           f"{inputs['sessions']} sessions every {inputs['every_days']} days, caregivers keep "
-          f"{inputs['retained_between_sessions']:.0%} between sessions")
+          f"{inputs['retained_between_sessions']:.0%} between on-time sessions; {attendance_phrase(inputs)}")
     print("     N  session  first trials  human acc.  terminal acc.  retention")
     for row in output["table"]:
         cells = [f"{row[o]['power']:.3f}" if o in row else "-" for o in

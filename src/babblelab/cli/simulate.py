@@ -39,7 +39,8 @@ def register(subparsers) -> None:
     add_execution_options(parser)
     add_programme_options(parser)
     parser.add_argument("--out", metavar="DIR", help="write the data (a Psych-DS dataset: data/…_data.csv, dataset_description.json) and mar.png here; "
-                             "a programme's as a live programme's export, with its retention probes (no mar.png)")
+                             "a programme's as a live programme's export, with its retention probes, adherence table "
+                             "and the sessions' dates, and mar.png per condition and programme session")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(handler=run)
@@ -56,17 +57,48 @@ def add_caregiver_options(parser) -> None:
 
 
 def add_programme_options(parser) -> None:
-    """``--half-life-days``, shared by simulate and power: how simulated caregivers forget between sessions."""
+    """``--half-life-days``, ``--miss-probability`` and ``--late-probability``, shared by simulate and
+    power: how simulated caregivers forget between sessions, and how they keep to the plan."""
     parser.add_argument("--half-life-days", type=float, default=None, metavar="DAYS",
                         help="in a programme study, the half-life of what a simulated caregiver learned: between two "
-                             "sessions every learned value decays towards its start, keeping 0.5^(days/DAYS); inf: "
-                             "no forgetting (default: 7; docs/model.md)")
+                             "sessions every learned value decays towards its start, keeping 0.5^(days/DAYS) over the "
+                             "days since the participant's last session; inf: no forgetting (default: 7; docs/model.md)")
+    parser.add_argument("--miss-probability", type=float, default=None, metavar="P",
+                        help="in a programme study, the chance a participant misses each session after the first "
+                             "(no trials; the next takes over; default: 0)")
+    parser.add_argument("--late-probability", type=float, default=None, metavar="P",
+                        help="in a programme study, the chance a session done after the first is done late, on a day "
+                             "drawn uniformly from the window_days after its due day (default: 0: on the due day)")
+
+
+PROGRAMME_FLAGS = {"half_life_days": "--half-life-days", "miss_probability": "--miss-probability",
+                   "late_probability": "--late-probability"}
+
+
+def refuse_programme_options(args) -> None:
+    """A one-off study has no sessions to forget between or to miss: its programme flags are a mistake."""
+    for name, flag in PROGRAMME_FLAGS.items():
+        if getattr(args, name) is not None:
+            raise UserError(f"{flag} is for programme studies ([programme] sessions > 1)")
 
 
 def forgetting_of(args):
     from babblelab.simulate.programme import DEFAULT_HALF_LIFE_DAYS, Forgetting
 
     return Forgetting(DEFAULT_HALF_LIFE_DAYS if args.half_life_days is None else args.half_life_days)
+
+
+def attendance_of(args):
+    """``--miss-probability`` and ``--late-probability`` as an ``Attendance``, each checked to be a probability."""
+    from babblelab.simulate.programme import Attendance
+
+    values = {}
+    for name in ("miss_probability", "late_probability"):
+        value = getattr(args, name)
+        if value is not None and not 0.0 <= value <= 1.0:  # NaN fails both comparisons
+            raise UserError(f"{PROGRAMME_FLAGS[name]} must be a probability between 0 and 1, got {value:g}")
+        values[name] = 0.0 if value is None else value
+    return Attendance(miss=values["miss_probability"], late=values["late_probability"])
 
 
 def caregiver_choice(args):
@@ -183,8 +215,7 @@ def run(args) -> int:
     conditions = resolve_conditions(study, args.condition)
     if study.programme.enabled:
         return _run_programme(args, study, conditions)
-    if args.half_life_days is not None:
-        raise UserError("--half-life-days is for programme studies ([programme] sessions > 1)")
+    refuse_programme_options(args)
     if args.workers is None and args.dask is None:
         workers = workers_worth_starting(study, conditions, args.sessions, args.perception or study.perception.kind)
     else:
@@ -235,10 +266,11 @@ def _run_programme(args, study, conditions: list[str]) -> int:
     if args.sessions < 2:
         raise UserError("--sessions: at least 2 participants per condition")
     caregiver, population = caregiver_choice(args)
-    forgetting = forgetting_of(args)
+    forgetting, attendance = forgetting_of(args), attendance_of(args)
     batches = run_programme(study, caregiver, conditions, args.sessions, args.seed, forgetting, args.perception,
-                            parse_params(args.caregiver_param), population, memories=bool(args.out))
-    report = programme_report(study, caregiver, args.seed, args.sessions, forgetting, batches)
+                            parse_params(args.caregiver_param), population, memories=bool(args.out),
+                            attendance=attendance)
+    report = programme_report(study, caregiver, args.seed, args.sessions, forgetting, batches, attendance)
     if args.out:
         with writing_to(args.out):
             _write_programme_out(Path(args.out), study, batches, report, not args.no_progress)
@@ -247,26 +279,34 @@ def _run_programme(args, study, conditions: list[str]) -> int:
     else:
         print_programme(report)
         if args.out:
-            print(f"  wrote {args.out}/ (a Psych-DS dataset: data/ with the retention probes' table, "
-                  "dataset_description.json, README.md)")
+            print(f"  wrote {args.out}/ (a Psych-DS dataset: data/ with the retention probes' and the adherence "
+                  "tables, dataset_description.json, README.md) and mar.png")
     return 0
 
 
 def _write_programme_out(out: Path, study, batches: dict, report: dict, progress: bool) -> None:
     """Every participant's sessions as the export of a live programme (``simulate.programme_export``),
-    and summary.json: the by-session means the command prints."""
+    with its adherence table; mar.png/svg; and summary.json: what the command prints."""
     from babblelab.export import write_export
     from babblelab.simulate.array_export import counted
-    from babblelab.simulate.programme_export import programme_records
+    from babblelab.simulate.programme_export import (
+        adherence_rows,
+        plot_programme_mar,
+        programme_records,
+    )
+    from babblelab.store.programme import ADHERENCE_COLUMNS
 
-    total = sum(len(batch.sessions[0].sessions) * len(batch.sessions) for batch in batches.values())
+    total = sum(int(batch.days.size - (batch.days < 0).sum()) for batch in batches.values())
     update, close = progress_bar(total, progress, desc="writing")
     try:
         records = programme_records(study, batches, report["caregiver"], report["seed"])
         write_export(out, counted(records, update), name=f"{study.title} (simulated)", study=study,
-                     materials={"study.json": study.model_dump(mode="json")})
+                     materials={"study.json": study.model_dump(mode="json")},
+                     extra_tables={"adherence": (ADHERENCE_COLUMNS, adherence_rows(study, batches, report["seed"]))})
     finally:
         close()
+    with stage("plotting", progress):
+        plot_programme_mar(report, study, out / "mar")
     (out / "summary.json").write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
 
 
@@ -276,14 +316,27 @@ def print_programme(report: dict) -> None:
     print(f"SIMULATED programme {report['study']}: {inputs['sessions']} sessions every {inputs['every_days']} days, "
           f"robot {inputs['robot']}, caregiver {report['caregiver']} forgetting with a half-life of "
           f"{'inf' if half_life is None else f'{half_life:g}'} days (keeps {inputs['retained_between_sessions']:.0%} "
-          f"between sessions); {report['participants_per_condition']} participants per condition")
-    print("  condition       session  first trials  human acc.  terminal acc.  converged  retention")
+          f"between on-time sessions); {report['participants_per_condition']} participants per condition; "
+          f"{attendance_phrase(inputs)}")
+    print("  condition       session  done  late  missed  first trials  human acc.  terminal acc.  converged  retention")
     for name, rows in report["conditions"].items():
         for row in rows:
             cells = [_share(row[key]) for key in ("early_accuracy", "human_accuracy", "terminal_accuracy",
                                                    "converged", "retention_accuracy")]
-            print(f"  {name:<14} {row['session']:>8}  {cells[0]:>12}  {cells[1]:>10}  {cells[2]:>13}  "
-                  f"{cells[3]:>9}  {cells[4]:>9}")
+            print(f"  {name:<14} {row['session']:>8}  {row['done']:>4}  {row['late']:>4}  {row['missed']:>6}  "
+                  f"{cells[0]:>12}  {cells[1]:>10}  {cells[2]:>13}  {cells[3]:>9}  {cells[4]:>9}")
+    for name, total in report["adherence"].items():
+        print(f"  programme adherence {name}: {total['rate']:.0%} ({total['done']} sessions done, {total['late']} "
+              f"of them late, {total['missed']} missed)")
+
+
+def attendance_phrase(inputs: dict) -> str:
+    """How the simulated participants keep to the plan, in words (simulate's and power's headings)."""
+    miss, late = inputs["miss_probability"], inputs["late_probability"]
+    if not miss and not late:
+        return "everyone comes on the due day"
+    return (f"each later session missed with chance {miss:g}, a done one late with chance {late:g} "
+            f"(within {inputs['window_days']} days)")
 
 
 def _share(value) -> str:

@@ -235,16 +235,19 @@ def run_batch(study: Study, condition: str, caregiver, seed: int, session_ids, p
     return run_trials(robot, caregiver, on_step, record_levels)
 
 
-def run_trials(robot: Robot, caregiver, on_step=None, record_levels: bool = True) -> BatchResult:
+def run_trials(robot: Robot, caregiver, on_step=None, record_levels: bool = True,
+               attending: np.ndarray | None = None) -> BatchResult:
     """The trials of ``robot``'s sessions with ``caregiver`` (both ready: a new batch, or a
-    programme's next session of the same participants) until every session ends."""
+    programme's next session of the same participants) until every session ends. Only the rows
+    ``attending`` (default: all) have trials: a programme participant who missed the session
+    has none, and neither their robot nor their caregiver changes."""
     study, seed = robot.study, robot.seed
     n, steps, needs = len(robot.sessions), study.end.max_iterations, len(study.needs)
     trials, levels, motivation = _empty_record(steps, n, needs, robot.perceiver.needs_views, record_levels)
     # Where the robot writes the levels and motivation of a trial that every session runs.
     into_levels, into_motivation = ((levels, motivation) if levels is not None and motivation is not None
                                     else (np.empty((n, needs)), np.empty((n, needs))))
-    active = np.arange(n)
+    active = np.arange(n) if attending is None else np.flatnonzero(attending)
     for t in range(steps):
         if not len(active):
             _fill_the_rest(trials, t, robot.perceiver.needs_views)

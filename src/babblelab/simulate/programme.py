@@ -6,8 +6,11 @@ participant), run by the same trial loop as any batch. Between two sessions:
   ``[programme] robot`` says;
 - the caregiver keeps its parameters and forgets part of what it learned: every learned value
   decays towards the model's starting value, keeping ``0.5 ** (days / half_life_days)``
-  (``BatchCaregiver.forget``, each model's own memory; docs/model.md). The days between two
-  sessions are the programme's ``every_days``: simulated participants come on the due day;
+  (``BatchCaregiver.forget``, each model's own memory; docs/model.md), over the days since the
+  participant's last session: ``every_days`` for one who comes on the due day, more after a late
+  or missed session (``Attendance``: who misses a session, and how late the others come);
+- a missed session has no trials: the robot and the caregiver come to the next one as they left
+  the last one done, as in a live programme, whose memory is the fold of the logs of the sessions done;
 - a fresh robot with a vocabulary drawn per session says new words, so nothing the caregiver
   knew of the old ones carries over;
 - a later session of a persistent robot opens with the study's retention probes: the caregiver
@@ -22,7 +25,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from babblelab.caregivers.base import FORGET_COUNTER
 from babblelab.errors import UserError
+from babblelab.mind import rng
 from babblelab.session.engine import Robot
 from babblelab.session.probes import need_order
 from babblelab.simulate.batch import BatchResult, run_trials
@@ -48,6 +53,58 @@ class Forgetting:
         return 1.0 if math.isinf(self.half_life_days) else 0.5 ** (days / self.half_life_days)
 
 
+MISSED = -1  # the day of a session a participant missed
+
+
+@dataclass(frozen=True)
+class Attendance:
+    """How simulated participants keep to the plan (``study.schedule``'s rules): each later session
+    (2 and on; session 1 starts the programme, so it is never late or missed) is missed with chance
+    ``miss``; one that is done is late with chance ``late``, on a day drawn uniformly from the
+    ``window_days`` days after its due day. The defaults: everyone comes on the due day."""
+
+    miss: float = 0.0
+    late: float = 0.0
+
+    def check(self, programme) -> None:
+        if self.late > 0 and programme.window_days == 0:
+            raise UserError("--late-probability: this programme's window_days is 0, so a session cannot be "
+                            "done late (it is missed the day after its due day)")
+
+    def as_dict(self) -> dict:
+        return {"miss_probability": self.miss, "late_probability": self.late}
+
+
+# A session's adherence draws are the caregiver's (coming is the participant's doing), at a counter
+# no trial, probe or forgetting uses (those count iterations, iterations past the last, and
+# FORGET_COUNTER); their lanes: whether it is missed, whether late, and which day of the window.
+ADHERENCE_COUNTER = FORGET_COUNTER + 1
+_MISS, _LATE, _DAY = range(3)
+
+
+def session_days(programme, seed: int, participants, attendance: Attendance) -> np.ndarray:
+    """(participants, sessions): the day each participant did each session, counted from their first
+    (day 0), or MISSED. Drawn per session id, so a participant's days do not depend on the batch."""
+    ids = programme_session_ids(participants, programme.sessions)
+    days = np.empty((len(ids[0]), programme.sessions), dtype=np.int64)
+    days[:, 0] = 0
+    for k in range(1, programme.sessions):
+        u = rng.uniform(seed, ids[k][:, None], ADHERENCE_COUNTER, "caregiver", np.arange(3)[None, :])
+        late = u[:, _LATE] < attendance.late
+        delay = np.where(late, 1 + np.minimum(np.floor(u[:, _DAY] * programme.window_days).astype(np.int64),
+                                              programme.window_days - 1), 0)
+        days[:, k] = np.where(u[:, _MISS] < attendance.miss, MISSED, k * programme.every_days + delay)
+    return days
+
+
+def retained_over(forgetting: Forgetting, gaps: np.ndarray, attending: np.ndarray) -> float | np.ndarray:
+    """What each participant keeps coming to a session ``gaps`` days after their last one (1 for one who
+    does not come: they forget at their next session, over the whole gap); one float when all keep the same."""
+    values = {int(gap): forgetting.retained(int(gap)) for gap in np.unique(gaps[attending])}
+    kept = np.array([values[int(gap)] if came else 1.0 for gap, came in zip(gaps, attending)])
+    return float(kept[0]) if len(kept) and (kept == kept[0]).all() else kept
+
+
 @dataclass(frozen=True)
 class ProbeAnswers:
     """One session's retention probes, (participants, probes) each: the need asked, the word the
@@ -69,6 +126,12 @@ class ProgrammeBatch:
     # robot_memory, as a live session records it); None for a robot that started afresh, and for
     # every session when the batch was run without keeping them
     memories: list[list[str] | None]
+    days: np.ndarray  # (participants, sessions): the day each session was done, from the first; MISSED
+    due: np.ndarray  # (sessions,): each session's due day, from the first
+
+    def attended(self, k: int) -> np.ndarray:
+        """Per participant, whether they did session ``k`` (from 1)."""
+        return self.days[:, k - 1] != MISSED
 
 
 def programme_session_ids(participants: np.ndarray, sessions: int) -> list[np.ndarray]:
@@ -84,12 +147,16 @@ def check_simulable(study: Study) -> None:
 
 
 def run_programme_batch(study: Study, condition: str, caregiver, seed: int, participants, forgetting: Forgetting,
-                        perception: str | None = None, memories: bool = False) -> ProgrammeBatch:
+                        perception: str | None = None, memories: bool = False,
+                        attendance: Attendance = Attendance()) -> ProgrammeBatch:
     """Run every session of the programme for ``participants`` (their ids), in order; with
     ``memories``, keep the digest of what each later session's robot started from (for its log)."""
     check_simulable(study)
     programme = study.programme
+    attendance.check(programme)
     ids = programme_session_ids(participants, programme.sessions)
+    days = session_days(programme, seed, participants, attendance)
+    last = days[:, 0].copy()  # each participant's last day with a session
     robot = Robot(study, condition, seed, ids[0], perception)
     caregiver.reset(study, seed, robot.sessions, robot.vocabulary)
     sessions = [run_trials(robot, caregiver)]
@@ -104,10 +171,13 @@ def run_programme_batch(study: Study, condition: str, caregiver, seed: int, part
         digests.append([previous.memory(row).digest() for row in range(len(ids[k]))] if persistent and memories
                        else None)
         caregiver.next_session(robot.sessions)
-        caregiver.forget(forgetting.retained(programme.every_days) if same_words else 0.0)
+        attending = days[:, k] != MISSED
+        caregiver.forget(retained_over(forgetting, days[:, k] - last, attending) if same_words else 0.0)
         probes.append(retention_probes(robot, caregiver) if persistent and programme.retention_trials else None)
-        sessions.append(run_trials(robot, caregiver))
-    return ProgrammeBatch(sessions, probes, digests)
+        sessions.append(run_trials(robot, caregiver, attending=None if attending.all() else attending))
+        last = np.where(attending, days[:, k], last)
+    due = np.arange(programme.sessions) * programme.every_days
+    return ProgrammeBatch(sessions, probes, digests, days, due)
 
 
 def retention_probes(robot: Robot, caregiver) -> ProbeAnswers:
@@ -142,25 +212,53 @@ SESSION_OUTCOMES = ("early_accuracy", "human_accuracy", "terminal_accuracy", "me
 
 
 def session_outcomes(batch: ProgrammeBatch, k: int) -> dict[str, np.ndarray]:
-    """Per participant, the outcomes of session ``k`` (from 1) and its retention accuracy (NaN without probes)."""
+    """Per participant, the outcomes of session ``k`` (from 1) and its retention accuracy (NaN without
+    probes); NaN for every outcome of a participant who missed it."""
     result = batch.sessions[k - 1]
-    metrics = result.metrics
     probes = batch.probes[k - 1]
     n = len(result.sessions)
-    return {"early_accuracy": early_accuracy(result), "human_accuracy": metrics["human_accuracy"],
-            "terminal_accuracy": metrics["terminal_accuracy"], "mean_reward": metrics["mean_reward"],
-            "converged": metrics["converged"].astype(float),
-            "retention_accuracy": probes.correct.mean(axis=1) if probes is not None else np.full(n, np.nan)}
+    attended = batch.attended(k)
+    with np.errstate(invalid="ignore", divide="ignore"):  # a missed session has no trials to divide by
+        metrics = result.metrics
+        outcomes = {"early_accuracy": early_accuracy(result), "human_accuracy": metrics["human_accuracy"],
+                    "terminal_accuracy": metrics["terminal_accuracy"], "mean_reward": metrics["mean_reward"],
+                    "converged": metrics["converged"].astype(float),
+                    "retention_accuracy": probes.correct.mean(axis=1) if probes is not None else np.full(n, np.nan)}
+    if attended.all():
+        return outcomes
+    return {name: np.where(attended, values, np.nan) for name, values in outcomes.items()}
+
+
+def session_adherence(batch: ProgrammeBatch, k: int) -> dict[str, int]:
+    """How many participants did session ``k`` (from 1), how many of them late, and how many missed it."""
+    days = batch.days[:, k - 1]
+    done = days != MISSED
+    return {"done": int(done.sum()), "late": int((done & (days > batch.due[k - 1])).sum()),
+            "missed": int((~done).sum())}
+
+
+def adherence_summary(batch: ProgrammeBatch) -> dict:
+    """Adherence over the whole programme, as ``babblelab programme adherence`` counts a live one's:
+    sessions done (of which late) and missed, and done / (done + missed)."""
+    counts = [session_adherence(batch, k) for k in range(1, len(batch.sessions) + 1)]
+    done, late, missed = (sum(c[key] for c in counts) for key in ("done", "late", "missed"))
+    return {"done": done, "late": late, "missed": missed, "rate": done / (done + missed)}
 
 
 def by_session(batch: ProgrammeBatch) -> list[dict]:
-    """One row per programme session: the mean of each outcome over the participants (censored kept)."""
+    """One row per programme session: its adherence, and the mean of each outcome over the
+    participants who did it (censored kept), and the mean MAR curve of those sessions."""
+    from babblelab.simulate.run import mean_mar_by_iteration
+
     rows = []
     for k in range(1, len(batch.sessions) + 1):
         outcomes = session_outcomes(batch, k)
-        row: dict = {"session": k, "participants": len(batch.sessions[k - 1].sessions)}
+        adherence = session_adherence(batch, k)
+        row: dict = {"session": k, "participants": adherence["done"], **adherence}
         for name, values in outcomes.items():
             row[name] = float(np.nanmean(values)) if np.isfinite(values).any() else None
+        # iteration, mean, SD and number running of the MAR of the sessions done (mar.png draws them)
+        row["mar_by_iteration"] = mean_mar_by_iteration([batch.sessions[k - 1]]) if adherence["done"] else None
         rows.append(row)
     return rows
 
@@ -168,7 +266,8 @@ def by_session(batch: ProgrammeBatch) -> list[dict]:
 # --------------------------------------------------------------------------- simulate and power
 def run_programme(study: Study, caregiver: str, conditions: list[str], participants: int, seed: int,
                   forgetting: Forgetting, perception: str | None = None, caregiver_params: dict | None = None,
-                  population=None, memories: bool = False) -> dict[str, ProgrammeBatch]:
+                  population=None, memories: bool = False,
+                  attendance: Attendance = Attendance()) -> dict[str, ProgrammeBatch]:
     """Each condition's ``participants`` through the whole programme (``run_programme_batch``)."""
     from babblelab.caregivers import load_caregiver
 
@@ -176,22 +275,26 @@ def run_programme(study: Study, caregiver: str, conditions: list[str], participa
     for k, condition in enumerate(conditions):
         ids = np.arange(k * participants, (k + 1) * participants)  # ids never repeat across conditions
         model = load_caregiver(caregiver, caregiver_params, population)
-        batches[condition] = run_programme_batch(study, condition, model, seed, ids, forgetting, perception, memories)
+        batches[condition] = run_programme_batch(study, condition, model, seed, ids, forgetting, perception, memories,
+                                                 attendance)
     return batches
 
 
 def programme_report(study: Study, caregiver: str, seed: int, participants: int, forgetting: Forgetting,
-                     batches: dict[str, ProgrammeBatch]) -> dict:
-    """The SIMULATED means by session of each condition's batch."""
+                     batches: dict[str, ProgrammeBatch], attendance: Attendance = Attendance()) -> dict:
+    """The SIMULATED means by session of each condition's batch, and each condition's adherence."""
     return {"simulated": True, "study": study.slug, "caregiver": caregiver, "seed": seed,
-            "participants_per_condition": participants, "programme": _programme_inputs(study, forgetting),
-            "conditions": {condition: by_session(batch) for condition, batch in batches.items()}}
+            "participants_per_condition": participants,
+            "programme": _programme_inputs(study, forgetting, attendance),
+            "conditions": {condition: by_session(batch) for condition, batch in batches.items()},
+            "adherence": {condition: adherence_summary(batch) for condition, batch in batches.items()}}
 
 
 POWER_OUTCOMES = ("early_accuracy", "human_accuracy", "terminal_accuracy", "retention_accuracy")
 
 
-def programme_power(design, n_values: list[int], alpha: float, forgetting: Forgetting) -> dict:
+def programme_power(design, n_values: list[int], alpha: float, forgetting: Forgetting,
+                    attendance: Attendance = Attendance()) -> dict:
     """Power of the DOT vs non-DOT difference in each session k of the programme (Welch's t on each
     participant's outcome of that session), for N participants per group: how many sessions, and how
     many people, it takes before a difference shows. ``design`` is a ``simulate.power.PowerDesign``."""
@@ -206,7 +309,8 @@ def programme_power(design, n_values: list[int], alpha: float, forgetting: Forge
         for group, condition in enumerate((design.dot, design.nondot)):
             ids = session_ids(design.studies, n, 0, design.studies, group)
             model = load_caregiver(design.caregiver, design.caregiver_params, design.population)
-            batch = run_programme_batch(design.study, condition, model, design.seed, ids, forgetting, design.perception)
+            batch = run_programme_batch(design.study, condition, model, design.seed, ids, forgetting, design.perception,
+                                        attendance=attendance)
             groups.append([session_outcomes(batch, k) for k in range(1, design.study.programme.sessions + 1)])
         for k, (dot, nondot) in enumerate(zip(*groups), start=1):
             row: dict = {"n": n, "session": k}
@@ -219,13 +323,14 @@ def programme_power(design, n_values: list[int], alpha: float, forgetting: Forge
             table.append(row)
     return {"simulated": True, "study": design.study.slug, "caregiver": design.caregiver, "dot": design.dot,
             "nondot": design.nondot, "studies": design.studies, "alpha": alpha, "seed": design.seed,
-            "test": "welch_t", "programme": _programme_inputs(design.study, forgetting), "table": table}
+            "test": "welch_t", "programme": _programme_inputs(design.study, forgetting, attendance), "table": table}
 
 
-def _programme_inputs(study: Study, forgetting: Forgetting) -> dict:
+def _programme_inputs(study: Study, forgetting: Forgetting, attendance: Attendance) -> dict:
     programme = study.programme
     half_life = forgetting.half_life_days
-    return {"sessions": programme.sessions, "every_days": programme.every_days, "robot": programme.robot,
+    return {"sessions": programme.sessions, "every_days": programme.every_days,
+            "window_days": programme.window_days, "robot": programme.robot,
             "retention_trials": programme.retention_trials,
             "half_life_days": None if math.isinf(half_life) else half_life,
-            "retained_between_sessions": forgetting.retained(programme.every_days)}
+            "retained_between_sessions": forgetting.retained(programme.every_days), **attendance.as_dict()}
