@@ -39,14 +39,18 @@ retention_trials = {probes}
 PARTICIPANTS = 6
 
 
-def simulated(tmp_path: Path, capsys, robot: str = "persistent", probes: int = 3) -> tuple[Path, dict]:
+ADHERENCE = ("--miss-probability", "0.3", "--late-probability", "0.6")
+
+
+def simulated(tmp_path: Path, capsys, robot: str = "persistent", probes: int = 3, *flags: str,
+              participants: int = PARTICIPANTS) -> tuple[Path, dict]:
     """A small programme simulated with --out: (its folder, the summary --json printed)."""
     config = tmp_path / f"{robot}.toml"
     config.write_text(PROGRAMME.format(robot=robot, probes=probes))
     out = tmp_path / f"sim-{robot}"
     capsys.readouterr()
-    assert main(["simulate", "--config", str(config), "--sessions", str(PARTICIPANTS), "--out", str(out),
-                 "--json", "--no-progress"]) == 0
+    assert main(["simulate", "--config", str(config), "--sessions", str(participants), "--out", str(out),
+                 "--json", "--no-progress", *flags]) == 0
     return out, json.loads(capsys.readouterr().out)
 
 
@@ -88,10 +92,12 @@ def test_a_programme_out_has_each_participant_through_every_session_with_probes(
             assert float(row["retention_accuracy"]) == pytest.approx(share)
 
 
-def test_the_exported_logs_replay_with_the_live_sessions_code(tmp_path, capsys):
+@pytest.mark.parametrize("flags", [(), ADHERENCE], ids=["on-time", "late-and-missed"])
+def test_the_exported_logs_replay_with_the_live_sessions_code(tmp_path, capsys, flags):
     """Each participant's sessions, replayed in order from their logs (each from the memory the one
-    before left), give back every event: the trials, the probes and the robot_memory digests."""
-    out, _ = simulated(tmp_path, capsys)
+    before left), give back every event: the trials, the probes and the robot_memory digests. With
+    missed sessions, the session after one starts from the last one done, as a live one would."""
+    out, _ = simulated(tmp_path, capsys, "persistent", 3, *flags)
     study = parse_study(PROGRAMME.format(robot="persistent", probes=3))
     by_session = logs(out)
     order = defaultdict(list)
@@ -105,8 +111,9 @@ def test_the_exported_logs_replay_with_the_live_sessions_code(tmp_path, capsys):
         assert all("robot_memory" in p.events[0].data for p in past[1:]), participant
 
 
-def test_analyze_reads_a_programme_out_into_the_means_the_simulation_printed(tmp_path, capsys):
-    out, summary = simulated(tmp_path, capsys)
+@pytest.mark.parametrize("flags", [(), ADHERENCE], ids=["on-time", "late-and-missed"])
+def test_analyze_reads_a_programme_out_into_the_means_the_simulation_printed(tmp_path, capsys, flags):
+    out, summary = simulated(tmp_path, capsys, "persistent", 3, *flags)
     report = tmp_path / "report"
     assert main(["analyze", str(out), "--out", str(report), "--resamples", "100"]) == 0
     stats = json.loads((report / "stats.json").read_text())
@@ -114,15 +121,78 @@ def test_analyze_reads_a_programme_out_into_the_means_the_simulation_printed(tmp
     conditions = list(summary["conditions"].values())
     for row in stats["programme"]["by_session"]:
         printed = [rows[row["programme_session"] - 1] for rows in conditions]
-        assert row["participants"] == 2 * PARTICIPANTS
-        # equal groups: the pooled mean is the mean of the conditions' means
-        for key, theirs in (("human_accuracy", "human_accuracy"), ("terminal_accuracy", "terminal_accuracy"),
-                            ("retention_accuracy", "retention_accuracy")):
-            values = [p[theirs] for p in printed]
-            if None in values:
+        # the sessions analyze finds are those simulate says were done
+        assert row["sessions"] == row["participants"] == sum(p["done"] for p in printed)
+        # the pooled mean is the conditions' means weighted by how many did the session
+        for key in ("human_accuracy", "terminal_accuracy", "retention_accuracy"):
+            values = [(p[key], p["done"]) for p in printed if p["done"]]
+            if any(value is None for value, _ in values):
                 assert row[key] is None
             else:
-                assert row[key] == pytest.approx(sum(values) / len(values), abs=1e-12)
+                pooled = sum(value * done for value, done in values) / sum(done for _, done in values)
+                assert row[key] == pytest.approx(pooled, abs=1e-12)
+    if flags:
+        assert any(p["missed"] for rows in conditions for p in rows)  # else this case tests nothing new
+
+
+def test_the_adherence_table_and_the_dates_say_what_simulate_printed(tmp_path, capsys):
+    from datetime import datetime
+
+    from babblelab.simulate.programme_export import SIMULATED_START
+
+    out, summary = simulated(tmp_path, capsys, "persistent", 3, *ADHERENCE, participants=20)
+    adherence = table(out, "adherence")
+    assert len(adherence) == 2 * 20 and {row["planned"] for row in adherence} == {"3"}
+    for key, column in (("done", "done"), ("late", "done_late"), ("missed", "missed")):
+        assert sum(int(row[column]) for row in adherence) == sum(c[key] for c in summary["adherence"].values())
+    assert all(row["pending"] == "0" and row["current_session"] == "" for row in adherence)  # all over
+    assert sum(c["late"] for c in summary["adherence"].values()) > 0
+    assert sum(c["missed"] for c in summary["adherence"].values()) > 0
+    sessions = table(out, "sessions")
+    assert len(sessions) == sum(c["done"] for c in summary["adherence"].values())  # a missed one has no row
+    late = defaultdict(int)
+    for row in sessions:
+        day = (datetime.fromisoformat(row["started_at"]).date() - SIMULATED_START).days
+        due = (int(row["programme_session"]) - 1) * 2
+        assert due <= day <= due + 1  # on the due day or within the one-day window
+        late[row["participant"]] += day > due
+    for row in adherence:
+        assert int(row["done_late"]) == late[row["participant"]]
+        assert int(row["done"]) == sum(r["participant"] == row["participant"] for r in sessions)
+
+
+def test_mar_png_is_drawn_from_the_curves_simulate_reports(tmp_path, capsys):
+    from babblelab.simulate.programme_export import mar_curves
+
+    out, summary = simulated(tmp_path, capsys, "persistent", 3, *ADHERENCE)
+    assert (out / "mar.png").stat().st_size > 0 and (out / "mar.svg").stat().st_size > 0
+    curves = mar_curves(summary)
+    # 2 conditions x 3 sessions: every curve, labelled by condition and session
+    assert list(curves) == [f"{c}, session {k}" for c in ("dot", "nondot") for k in (1, 2, 3)]
+    first_trials: dict[str, list[float]] = defaultdict(list)
+    number = {row["session"]: row["programme_session"] for row in table(out, "sessions")}
+    for trial in table(out, "trials"):
+        if trial["iteration"] == "1":
+            first_trials[f"{trial['condition']}, session {number[trial['session']]}"].append(float(trial["mar"]))
+    for label, curve in curves.items():
+        condition, k = label.split(", session ")
+        assert curve["mean"] == summary["conditions"][condition][int(k) - 1]["mar_by_iteration"]["mean"]
+        # and the same as the exported trials: the first point is the mean MAR of the first trials done
+        assert curve["mean"][0] == pytest.approx(sum(first_trials[label]) / len(first_trials[label]), abs=1e-12)
+        assert curve["n_running"][0] == len(first_trials[label])
+
+
+def test_more_than_six_curves_show_each_conditions_first_and_last_session(tmp_path, capsys):
+    from babblelab.simulate.programme_export import mar_curves
+
+    config = tmp_path / "four.toml"
+    config.write_text(PROGRAMME.format(robot="persistent", probes=0).replace("sessions = 3", "sessions = 4"))
+    assert main(["simulate", "--config", str(config), "--sessions", "4", "--json", "--no-progress"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    curves = mar_curves(summary)
+    assert list(curves) == [f"{c}, session {k} of 4 (first and last shown)" for c in ("dot", "nondot") for k in (1, 4)]
+    assert curves["dot, session 4 of 4 (first and last shown)"]["mean"] == \
+        summary["conditions"]["dot"][3]["mar_by_iteration"]["mean"]
 
 
 def test_a_fresh_robots_programme_out_has_no_probes_and_no_memory(tmp_path, capsys):
