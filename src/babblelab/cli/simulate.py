@@ -335,8 +335,9 @@ def attendance_phrase(inputs: dict) -> str:
     miss, late = inputs["miss_probability"], inputs["late_probability"]
     if not miss and not late:
         return "everyone comes on the due day"
+    window = inputs["window_days"]
     return (f"each later session missed with chance {miss:g}, a done one late with chance {late:g} "
-            f"(within {inputs['window_days']} days)")
+            f"(within {window} day{'s' if window != 1 else ''})")
 
 
 def _share(value) -> str:
