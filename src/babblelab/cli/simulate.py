@@ -32,7 +32,8 @@ def register(subparsers) -> None:
                         help="override the study's word policy")
     parser.add_argument("--sessions", type=int, default=1000, metavar="N",
                         help="sessions per condition; in a programme study, participants per condition, each "
-                             "doing every session of the programme (default: 1000)")
+                             "doing the programme's sessions (all of them, on the due days, unless "
+                             "--miss-probability or --late-probability says otherwise; default: 1000)")
     parser.add_argument("--max-iterations", type=int, metavar="N", help="override the end rule's max_iterations")
     parser.add_argument("--seed", type=int, default=0, help="master seed (default: 0)")
     parser.add_argument("--perception", choices=("symbolic", "sift"), help="override the study's perceiver")
