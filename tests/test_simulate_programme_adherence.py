@@ -5,6 +5,7 @@ actually passed since its last session."""
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import io
 
 import numpy as np
@@ -83,6 +84,51 @@ def test_by_default_everyone_comes_on_the_due_day_and_the_trials_are_the_loop_wi
     reference = _by_hand(study, "atp", PARTICIPANTS, lambda k: (every, None))
     assert _same_trials(batch.sessions, reference)
     assert [row["done"] for row in by_session(batch)] == [len(PARTICIPANTS)] * 3
+
+
+# A programme run at 64867d1, before adherence existed (1,500 participants: the compiled rules run):
+# its trials and probes, session after session. The default (everyone on the due day) must keep them.
+BEFORE_ADHERENCE = {
+    "atp": "81f00f341f336377a2234c65ea8510254c9bdb1c9b14b679c32b39978cb55025",
+    "associative": "591f28c9779d809902578c709d53d9bdd589cc6342e1d58927c1f54592c032cd",
+    "exclusion": "8b36a089e7e26d4a46a0722bbd7ef309a4db39f7febc24770013924f405d394a",
+}
+PINNED = """
+seed = 11
+[vocabulary]
+size = 4
+[end]
+rule = "converged"
+max_iterations = 14
+[programme]
+sessions = 3
+every_days = 3
+window_days = 2
+robot = "persistent"
+retention_trials = 2
+"""
+
+
+def _programme_digest(batch) -> str:
+    digest = hashlib.sha256()
+    for result, probes in zip(batch.sessions, batch.probes):
+        for name in sorted(result.trials):
+            digest.update(name.encode())
+            digest.update(np.ascontiguousarray(result.trials[name]).tobytes())
+        if probes is not None:
+            for table in (probes.needs, probes.words, probes.objects, probes.correct):
+                digest.update(np.ascontiguousarray(table).tobytes())
+    return digest.hexdigest()
+
+
+@pytest.mark.parametrize("caregiver", sorted(BEFORE_ADHERENCE))
+def test_the_default_gives_the_trials_of_the_programme_before_adherence_bit_for_bit(caregiver):
+    batch = run_programme_batch(parse_study(PINNED), "dot", load_caregiver(caregiver), 7, np.arange(1500),
+                                Forgetting(4.0), attendance=Attendance())
+    assert _programme_digest(batch) == BEFORE_ADHERENCE[caregiver]
+    late = run_programme_batch(parse_study(PINNED), "dot", load_caregiver(caregiver), 7, np.arange(1500),
+                               Forgetting(4.0), attendance=Attendance(late=0.5))
+    assert _programme_digest(late) != BEFORE_ADHERENCE[caregiver]  # the digest sees a change
 
 
 def test_a_late_session_forgets_over_its_own_days():
