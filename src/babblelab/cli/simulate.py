@@ -280,8 +280,8 @@ def _run_programme(args, study, conditions: list[str]) -> int:
     else:
         print_programme(report)
         if args.out:
-            print(f"  wrote {args.out}/ (a Psych-DS dataset: data/ with the retention probes' and the adherence "
-                  "tables, dataset_description.json, README.md) and mar.png")
+            print(f"  wrote {args.out}/ (a Psych-DS dataset: data/ with the adherence table and any retention "
+                  "probes' table, dataset_description.json, README.md) and mar.png")
     return 0
 
 
