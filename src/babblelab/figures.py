@@ -24,7 +24,7 @@ from matplotlib.ticker import MaxNLocator
 plt.rcParams["svg.hashsalt"] = "babblelab"
 plt.rcParams["svg.fonttype"] = "none"
 DPI = 300
-_COLOURS = ("#0b6e99", "#c2410c", "#15803d", "#7e22ce", "#a16207", "#be123c")
+COLOURS = ("#0b6e99", "#c2410c", "#15803d", "#7e22ce", "#a16207", "#be123c")
 _DASHES = ("-", "--", "-.", ":")  # equal counts of two conditions stay visible on top of each other
 
 
@@ -74,7 +74,7 @@ def plot_mar_curves(curves: dict, simulated: bool, stem: Path, window: int = 5, 
     if carried:
         panels.append((axes[0, 1], axes[1, 1], lambda c: c["carried"], "ended sessions carried forward"))
     for top, bottom, pick, heading in panels:
-        for index, (colour, (condition, curve)) in enumerate(zip(_COLOURS * 4, curves.items())):
+        for index, (colour, (condition, curve)) in enumerate(zip(COLOURS * 4, curves.items())):
             data = pick(curve)
             x, mean = np.array(data["iteration"]), _values(data["mean"])
             low, high = _band(data, mean)
@@ -105,7 +105,7 @@ def plot_sam(sam: dict, dimensions: tuple[str, ...], simulated: bool, stem: Path
     figure, axes = plt.subplots(figsize=(7, 4))
     groups = list(sam)
     width = 0.8 / max(len(groups), 1)
-    for index, (colour, group) in enumerate(zip(_COLOURS * 4, groups)):
+    for index, (colour, group) in enumerate(zip(COLOURS * 4, groups)):
         means = _values([sam[group][d]["mean"] for d in dimensions])
         errors = np.nan_to_num(_values([sam[group][d]["se"] for d in dimensions]))
         positions = np.arange(len(dimensions)) + (index - (len(groups) - 1) / 2) * width
@@ -125,7 +125,7 @@ def plot_sam(sam: dict, dimensions: tuple[str, ...], simulated: bool, stem: Path
 def plot_survival(curves: dict, simulated: bool, stem: Path, criterion: float = 0.9) -> list[Path]:
     """Kaplan–Meier curves of time to MAR ≥ 0.9 with 95 % bands; + marks censored sessions."""
     figure, axes = plt.subplots(figsize=(7, 4))
-    for colour, (condition, km) in zip(_COLOURS * 4, curves.items()):
+    for colour, (condition, km) in zip(COLOURS * 4, curves.items()):
         time, survival = np.array(km["time"]), _values(km["survival"])
         axes.step(time, survival, where="post", color=colour, label=f"{km.get('label', condition)} (n = {km['n']})")
         axes.fill_between(time, _values(km["ci_lower"]), _values(km["ci_upper"]), step="post",

@@ -207,7 +207,7 @@ def _scatter(result: dict, out: Path) -> None:
     figure, axes = plt.subplots(1, len(names), figsize=(2.6 * len(names) + 0.4, 2.9), squeeze=False)
     for j, (axis, name) in enumerate(zip(axes[0], names)):
         p = result["parameters"][name]
-        axis.scatter(true[:, j], fitted[:, j], s=6, alpha=0.5, color=figures._COLOURS[0])
+        axis.scatter(true[:, j], fitted[:, j], s=6, alpha=0.5, color=figures.COLOURS[0])
         axis.plot([p["low"], p["high"]], [p["low"], p["high"]], color="grey", linewidth=1)
         r = "—" if p["r"] is None else f"{p['r']:.2f}"
         axis.set_title(f"{name} (r = {r})", fontsize=8)

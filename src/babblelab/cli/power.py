@@ -17,7 +17,7 @@ from babblelab.cli.simulate import (
     progress_bar,
     refuse_programme_options,
 )
-from babblelab.errors import UserError
+from babblelab.errors import UserError, writing_to
 
 
 def register(subparsers) -> None:
@@ -93,7 +93,8 @@ def run(args) -> int:
         close()
     output = report(result, args.target, inputs={"config": args.config})
     if args.out:
-        write_outputs(output, args.out)
+        with writing_to(args.out):
+            write_outputs(output, args.out)
     if args.json:
         print(json.dumps(output, allow_nan=False))
     else:
@@ -103,14 +104,24 @@ def run(args) -> int:
 
 def _run_programme(args, design, n_values: list[int]) -> int:
     """Power by programme session: how many sessions (and people) a DOT vs non-DOT difference needs to show."""
-    from babblelab.simulate.programme import programme_power
+    from babblelab.simulate.programme_power import programme_power, write_programme_power
 
-    if args.out or args.bootstrap_resamples:
-        raise UserError("--out and --bootstrap-resamples are not offered for a programme yet; --json prints the table")
-    output = programme_power(design, n_values, args.alpha, forgetting_of(args), attendance_of(args))
+    if args.bootstrap_resamples:
+        raise UserError("--bootstrap-resamples is not offered for a programme yet: its power is Welch's t per session")
+    output = programme_power(design, n_values, args.alpha, forgetting_of(args), attendance_of(args), args.target)
+    if args.out:
+        with writing_to(args.out):
+            write_programme_power(output, args.out)
     if args.json:
         print(json.dumps(output, allow_nan=False))
-        return 0
+    else:
+        _print_programme_table(output, args.out)
+    return 0
+
+
+def _print_programme_table(output: dict, out) -> None:
+    from babblelab.simulate.programme_power import POWER_OUTCOMES
+
     inputs = output["programme"]
     print(f"SIMULATED power by programme session, study {output['study']} ({output['dot']} vs {output['nondot']}), "
           f"caregiver {output['caregiver']}, {output['studies']} studies per N, Welch's t, alpha {output['alpha']:g}; "
@@ -118,10 +129,14 @@ def _run_programme(args, design, n_values: list[int]) -> int:
           f"{inputs['retained_between_sessions']:.0%} between on-time sessions; {attendance_phrase(inputs)}")
     print("     N  session  first trials  human acc.  terminal acc.  retention")
     for row in output["table"]:
-        cells = [f"{row[o]['power']:.3f}" if o in row else "-" for o in
-                 ("early_accuracy", "human_accuracy", "terminal_accuracy", "retention_accuracy")]
+        cells = [f"{row[o]['power']:.3f}" if o in row else "-" for o in POWER_OUTCOMES]
         print(f"  {row['n']:>4}  {row['session']:>7}  {cells[0]:>12}  {cells[1]:>10}  {cells[2]:>13}  {cells[3]:>9}")
-    return 0
+    print(f"  smallest N with power ≥ {output['target_power']:g} (- : no N of the table reaches it):")
+    for session, found in output["smallest_n"].items():
+        cells = [("-" if found[o] is None else str(found[o])) if o in found else "" for o in POWER_OUTCOMES]
+        print(f"  {'':>4}  {session:>7}  {cells[0]:>12}  {cells[1]:>10}  {cells[2]:>13}  {cells[3]:>9}")
+    if out:
+        print(f"  wrote {out}/power.json, power.csv, power.png and power.svg")
 
 
 def _print_table(output: dict, out) -> None:

@@ -89,7 +89,7 @@ def _parameter_figure(name: str, block: dict, stem: Path, simulated: bool):
     figure, axes = plt.subplots(1, len(parameters), figsize=(2.6 * len(parameters) + 0.6, 3.3), squeeze=False)
     for j, (axis, parameter) in enumerate(zip(axes[0], parameters)):
         for c, condition in enumerate(conditions):
-            colour = figures._COLOURS[c % len(figures._COLOURS)]
+            colour = figures.COLOURS[c % len(figures.COLOURS)]
             means = [row["params"][parameter] for row in block["per_participant"] if row["condition"] == condition]
             jitter = np.random.default_rng(j * 31 + c).uniform(-0.18, 0.18, len(means))
             axis.scatter(c + jitter, means, s=7, alpha=0.45, color=colour)
@@ -112,7 +112,7 @@ def _loo_figure(document: dict, names: list[str], stem: Path, simulated: bool):
     elpd = np.array([document["models"][n]["loo"]["elpd"] for n in names])
     se = np.array([document["models"][n]["loo"]["se"] or 0.0 for n in names])
     figure, axis = plt.subplots(figsize=(1.3 * len(names) + 2.5, 3.3))
-    axis.bar(names, elpd - elpd.max(), yerr=se, color=figures._COLOURS[0], capsize=4)
+    axis.bar(names, elpd - elpd.max(), yerr=se, color=figures.COLOURS[0], capsize=4)
     axis.set_ylabel("elpd_loo − best (higher is better)")
     axis.tick_params(axis="x", labelrotation=30, labelsize=8)
     axis.set_title("Model comparison by PSIS-LOO (bars: ±1 SE of each model's elpd)", fontsize=9)

@@ -189,7 +189,7 @@ def _draw(document: dict, fits: dict[str, MLEFit], folder: Path, predictive: dic
             for c, condition in enumerate(conditions):
                 values = fit.params[np.array(fit.conditions) == condition, j]
                 jitter = np.random.default_rng(j * 31 + c).uniform(-0.15, 0.15, len(values))
-                axis.scatter(c + jitter, values, s=8, alpha=0.6, color=figures._COLOURS[c % len(figures._COLOURS)])
+                axis.scatter(c + jitter, values, s=8, alpha=0.6, color=figures.COLOURS[c % len(figures.COLOURS)])
                 if len(values):
                     axis.hlines(np.median(values), c - 0.3, c + 0.3, color="black")
             axis.set_xticks(range(len(conditions)), conditions, fontsize=8)
@@ -210,9 +210,9 @@ def _evidence_figure(document: dict, stem: Path, simulated: bool):
     bic = np.array([document["models"][n]["sum_bic"] for n in names])
     pxp = [document["bms"]["protected_exceedance"][n] for n in names]
     figure, (left, right) = plt.subplots(1, 2, figsize=(9, 3.4))
-    left.bar(names, bic - bic.min(), color=figures._COLOURS[0])
+    left.bar(names, bic - bic.min(), color=figures.COLOURS[0])
     left.set_ylabel("summed BIC − best (lower is better)")
-    right.bar(names, pxp, color=figures._COLOURS[1])
+    right.bar(names, pxp, color=figures.COLOURS[1])
     right.set_ylim(0, 1)
     right.set_ylabel("protected exceedance probability")
     for axis in (left, right):
@@ -228,7 +228,7 @@ def _predictive_figure(predictive: dict, stem: Path, simulated: bool):
     model = predictive["model"]
     figure, axis = plt.subplots(figsize=(7, 3.8))
     for c, (condition, curves) in enumerate(predictive["curves"].items()):
-        colour = figures._COLOURS[c % len(figures._COLOURS)]
+        colour = figures.COLOURS[c % len(figures.COLOURS)]
         axis.plot(curves["observed"]["iteration"], curves["observed"]["mean"], color=colour, marker="o",
                   markersize=3, label=f"{condition} observed")
         axis.plot(curves["predicted"]["iteration"], curves["predicted"]["mean"], color=colour, linestyle="--",

@@ -285,48 +285,12 @@ def programme_report(study: Study, caregiver: str, seed: int, participants: int,
     """The SIMULATED means by session of each condition's batch, and each condition's adherence."""
     return {"simulated": True, "study": study.slug, "caregiver": caregiver, "seed": seed,
             "participants_per_condition": participants,
-            "programme": _programme_inputs(study, forgetting, attendance),
+            "programme": programme_inputs(study, forgetting, attendance),
             "conditions": {condition: by_session(batch) for condition, batch in batches.items()},
             "adherence": {condition: adherence_summary(batch) for condition, batch in batches.items()}}
 
 
-POWER_OUTCOMES = ("early_accuracy", "human_accuracy", "terminal_accuracy", "retention_accuracy")
-
-
-def programme_power(design, n_values: list[int], alpha: float, forgetting: Forgetting,
-                    attendance: Attendance = Attendance()) -> dict:
-    """Power of the DOT vs non-DOT difference in each session k of the programme (Welch's t on each
-    participant's outcome of that session), for N participants per group: how many sessions, and how
-    many people, it takes before a difference shows. ``design`` is a ``simulate.power.PowerDesign``."""
-    from babblelab.caregivers import load_caregiver
-    from babblelab.simulate.power import power_cell, session_ids
-    from babblelab.stats.vectorised import welch_pvalues
-
-    check_simulable(design.study)
-    table = []
-    for n in n_values:
-        groups = []
-        for group, condition in enumerate((design.dot, design.nondot)):
-            ids = session_ids(design.studies, n, 0, design.studies, group)
-            model = load_caregiver(design.caregiver, design.caregiver_params, design.population)
-            batch = run_programme_batch(design.study, condition, model, design.seed, ids, forgetting, design.perception,
-                                        attendance=attendance)
-            groups.append([session_outcomes(batch, k) for k in range(1, design.study.programme.sessions + 1)])
-        for k, (dot, nondot) in enumerate(zip(*groups), start=1):
-            row: dict = {"n": n, "session": k}
-            for outcome in POWER_OUTCOMES:
-                if np.isnan(dot[outcome]).all():
-                    continue  # no probes in this session
-                x, y = dot[outcome].reshape(design.studies, n), nondot[outcome].reshape(design.studies, n)
-                row[outcome] = {**power_cell(welch_pvalues(x, y), alpha), "mean_dot": float(np.nanmean(x)),
-                                "mean_nondot": float(np.nanmean(y))}
-            table.append(row)
-    return {"simulated": True, "study": design.study.slug, "caregiver": design.caregiver, "dot": design.dot,
-            "nondot": design.nondot, "studies": design.studies, "alpha": alpha, "seed": design.seed,
-            "test": "welch_t", "programme": _programme_inputs(design.study, forgetting, attendance), "table": table}
-
-
-def _programme_inputs(study: Study, forgetting: Forgetting, attendance: Attendance) -> dict:
+def programme_inputs(study: Study, forgetting: Forgetting, attendance: Attendance) -> dict:
     programme = study.programme
     half_life = forgetting.half_life_days
     return {"sessions": programme.sessions, "every_days": programme.every_days,
