@@ -9,27 +9,8 @@ import json
 from pathlib import Path
 
 from babblelab.cli import main
+from programme_studies import programme_toml
 
-PROGRAMME = """
-seed = 11
-[vocabulary]
-size = 4
-[end]
-rule = "max_iterations"
-max_iterations = 12
-[programme]
-sessions = 3
-every_days = 2
-window_days = 1
-robot = "persistent"
-retention_trials = 2
-[[conditions]]
-name = "dot"
-feedback = "dot"
-[[conditions]]
-name = "nondot"
-feedback = "nondot"
-"""
 OUTCOMES = ("early_accuracy", "human_accuracy", "terminal_accuracy", "retention_accuracy")
 
 
@@ -42,7 +23,7 @@ def _cli(*arguments: str) -> tuple[int, str, str]:
 
 def _config(tmp_path: Path) -> Path:
     path = tmp_path / "programme.toml"
-    path.write_text(PROGRAMME)
+    path.write_text(programme_toml(window_days=1, probes=2, conditions=("dot", "nondot")))
     return path
 
 

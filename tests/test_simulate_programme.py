@@ -11,26 +11,13 @@ from babblelab.errors import UserError
 from babblelab.session.engine import Robot
 from babblelab.simulate.programme import Forgetting, by_session, run_programme_batch, session_outcomes
 from babblelab.study import parse_study
+from programme_studies import programme_toml
 
-PROGRAMME = """
-seed = 11
-[vocabulary]
-size = 4
-[end]
-rule = "max_iterations"
-max_iterations = 12
-[programme]
-sessions = 3
-every_days = {every_days}
-window_days = 0
-robot = "{robot}"
-retention_trials = {probes}
-"""
 PARTICIPANTS = np.arange(400)
 
 
 def _study(every_days: int = 2, robot: str = "persistent", probes: int = 3):
-    return parse_study(PROGRAMME.format(every_days=every_days, robot=robot, probes=probes if robot == "persistent" else 0))
+    return parse_study(programme_toml(every_days=every_days, robot=robot, probes=probes if robot == "persistent" else 0))
 
 
 def _run(study, half_life: float, caregiver: str = "atp", participants=PARTICIPANTS):
@@ -106,7 +93,7 @@ def test_probes_measure_what_the_caregiver_remembers_without_teaching_it():
 def test_a_programme_that_cannot_be_simulated_says_why():
     with pytest.raises(UserError, match="half-life"):
         Forgetting(0)
-    grows = parse_study(PROGRAMME.format(every_days=2, robot="persistent", probes=0)
+    grows = parse_study(programme_toml(every_days=2, robot="persistent", probes=0)
                         + "[[programme.progression]]\nadd_words = 1\n")
     with pytest.raises(UserError, match="progression"):
         _run(grows, 3.0)
@@ -128,8 +115,7 @@ def test_simulate_and_power_run_a_programme_by_session_and_name_bad_input(tmp_pa
     import json
 
     path = tmp_path / "programme.toml"
-    path.write_text(PROGRAMME.format(every_days=3, robot="persistent", probes=2)
-                    + '[[conditions]]\nname = "dot"\nfeedback = "dot"\n[[conditions]]\nname = "nondot"\nfeedback = "nondot"\n')
+    path.write_text(programme_toml(every_days=3, robot="persistent", probes=2, conditions=("dot", "nondot")))
     code, out, _ = _cli("simulate", "--config", str(path), "--sessions", "40", "--half-life-days", "inf", "--json")
     report = json.loads(out)
     assert code == 0 and report["simulated"] is True and report["programme"]["retained_between_sessions"] == 1.0

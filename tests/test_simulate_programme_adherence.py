@@ -24,27 +24,14 @@ from babblelab.simulate.programme import (
     session_days,
 )
 from babblelab.study import parse_study
+from programme_studies import programme_toml
 
-PROGRAMME = """
-seed = 11
-[vocabulary]
-size = 4
-[end]
-rule = "max_iterations"
-max_iterations = 12
-[programme]
-sessions = {sessions}
-every_days = 3
-window_days = {window}
-robot = "persistent"
-retention_trials = 2
-"""
 PARTICIPANTS = np.arange(120)
 SEED = 5
 
 
 def _study(sessions: int = 3, window: int = 2):
-    return parse_study(PROGRAMME.format(sessions=sessions, window=window))
+    return parse_study(programme_toml(sessions, every_days=3, window_days=window, probes=2))
 
 
 def _run(study, attendance: Attendance, caregiver: str = "atp", participants=PARTICIPANTS, half_life: float = 2.0):
@@ -201,7 +188,7 @@ def _cli(*arguments: str) -> tuple[int, str, str]:
 @pytest.mark.parametrize("value", ["1.5", "-0.1", "nan"])
 def test_a_probability_outside_0_1_names_its_flag(tmp_path, flag, value):
     path = tmp_path / "programme.toml"
-    path.write_text(PROGRAMME.format(sessions=3, window=2))
+    path.write_text(programme_toml(3, every_days=3, window_days=2, probes=2))
     for command in ("simulate", "power"):
         code, _, err = _cli(command, "--config", str(path), flag, value, "--no-progress")
         assert code == 2 and f"{flag} must be a probability between 0 and 1" in err and "Traceback" not in err
@@ -209,7 +196,7 @@ def test_a_probability_outside_0_1_names_its_flag(tmp_path, flag, value):
 
 def test_adherence_flags_that_cannot_apply_are_refused(tmp_path):
     path = tmp_path / "programme.toml"
-    path.write_text(PROGRAMME.format(sessions=3, window=0))
+    path.write_text(programme_toml(3, every_days=3, window_days=0, probes=2))
     code, _, err = _cli("simulate", "--config", str(path), "--late-probability", "0.5", "--no-progress")
     assert code == 2 and "window_days is 0" in err and "Traceback" not in err
     code, _, err = _cli("simulate", "--miss-probability", "0.2", "--no-progress")  # the demo study is no programme
@@ -220,7 +207,7 @@ def test_simulate_prints_adherence_per_session_and_overall(tmp_path):
     import json
 
     path = tmp_path / "programme.toml"
-    path.write_text(PROGRAMME.format(sessions=3, window=2) + '[[conditions]]\nname = "dot"\nfeedback = "dot"\n')
+    path.write_text(programme_toml(3, every_days=3, window_days=2, probes=2, conditions=("dot",)))
     arguments = ("simulate", "--config", str(path), "--sessions", "60", "--miss-probability", "0.25",
                  "--late-probability", "0.5", "--no-progress")
     code, out, _ = _cli(*arguments, "--json")
@@ -241,8 +228,7 @@ def test_power_runs_a_programme_with_missed_sessions(tmp_path):
     import json
 
     path = tmp_path / "two.toml"
-    path.write_text(PROGRAMME.format(sessions=3, window=2) + '[[conditions]]\nname = "dot"\nfeedback = "dot"\n'
-                    '[[conditions]]\nname = "nondot"\nfeedback = "nondot"\n')
+    path.write_text(programme_toml(3, every_days=3, window_days=2, probes=2, conditions=("dot", "nondot")))
     code, out, _ = _cli("power", "--config", str(path), "--n", "8", "--studies", "10", "--miss-probability", "0.25",
                         "--json")
     power = json.loads(out)
