@@ -5,7 +5,9 @@ matrix products, O(n³) per iteration: for the mixed logit of a few hundred part
 variational parameters each) that is minutes. Expanded, the same update is two rank-one terms,
 H + s(c·s − ρv)ᵀ − ρvsᵀ with v = Hy and c = ρ + ρ²·yᵀv, which is O(n²). Everything else (start,
 line search, stopping rules) is SciPy's, so the iterates agree with SciPy's BFGS up to rounding.
-Pass :func:`bfgs` as ``method`` to ``scipy.optimize.minimize``.
+The line search is SciPy's algorithm, written in :mod:`babblelab.stats.line_search`, because
+SciPy offers it only under private names. Pass :func:`bfgs` as ``method`` to
+``scipy.optimize.minimize``.
 """
 
 from __future__ import annotations
@@ -14,10 +16,10 @@ from collections.abc import Callable
 
 import numpy as np
 from scipy.optimize import OptimizeResult
-from scipy.optimize._optimize import _line_search_wolfe12, _LineSearchError
 
 from babblelab import kernels
 from babblelab.kernels import kernel
+from babblelab.stats.line_search import LineSearchError, strong_wolfe_step
 
 # SciPy's own fallback when yᵀs is exactly 0 (a step that taught nothing about curvature).
 _RHO_WHEN_FLAT = 1000.0
@@ -26,14 +28,18 @@ _RHO_WHEN_FLAT = 1000.0
 def bfgs(fun: Callable, x0, args=(), jac: Callable | None = None, callback=None, gtol: float = 1e-5,
          maxiter: int | None = None, c1: float = 1e-4, c2: float = 0.9, **_unused) -> OptimizeResult:
     """Minimise ``fun`` from ``x0`` with its gradient ``jac``; stops when the largest gradient
-    component is at most ``gtol`` (SciPy's BFGS default rule)."""
+    component is at most ``gtol`` (SciPy's BFGS default rule). The result counts the evaluations
+    of f and ∇f (``nfev``, ``njev``), as SciPy's does."""
     if jac is None:
         raise ValueError("this BFGS needs the gradient (jac)")
+    calls = [0, 0]
 
     def value_of(x):
+        calls[0] += 1
         return fun(x, *args)
 
     def gradient_of(x):
+        calls[1] += 1
         return jac(x, *args)
 
     x = np.asarray(x0, dtype=float).ravel().copy()
@@ -45,16 +51,15 @@ def bfgs(fun: Callable, x0, args=(), jac: Callable | None = None, callback=None,
     while np.max(np.abs(gradient)) > gtol and iterations < limit:
         direction = -(inverse_hessian @ gradient)
         try:
-            step, _, _, value, previous_value, new_gradient = _line_search_wolfe12(
-                value_of, gradient_of, x, direction, gradient, value, previous_value,
-                amin=1e-100, amax=1e100, c1=c1, c2=c2)
-        except _LineSearchError:
+            found = strong_wolfe_step(value_of, gradient_of, x, direction, gradient, value, previous_value,
+                                      c1=c1, c2=c2, amin=1e-100, amax=1e100)
+        except LineSearchError:
             status = 2
             break
-        moved = step * direction
+        previous_value, value = value, found.value
+        moved = found.size * direction
         x = x + moved
-        if new_gradient is None:
-            new_gradient = gradient_of(x)
+        new_gradient = gradient_of(x) if found.gradient is None else found.gradient
         change, gradient = new_gradient - gradient, new_gradient
         iterations += 1
         if np.max(np.abs(gradient)) <= gtol:
@@ -65,7 +70,7 @@ def bfgs(fun: Callable, x0, args=(), jac: Callable | None = None, callback=None,
             status = 2
             break
         _update_inverse_hessian(inverse_hessian, moved, change)
-    return _result(x, value, gradient, iterations, limit, status)
+    return _result(x, value, gradient, iterations, limit, status, calls)
 
 
 def _update_inverse_hessian(inverse_hessian: np.ndarray, moved: np.ndarray, change: np.ndarray) -> None:
@@ -78,7 +83,7 @@ def _update_inverse_hessian(inverse_hessian: np.ndarray, moved: np.ndarray, chan
     inverse_hessian -= np.outer(rho * projected, moved)
 
 
-def _result(x, value, gradient, iterations: int, limit: int, status: int) -> OptimizeResult:
+def _result(x, value, gradient, iterations: int, limit: int, status: int, calls: list[int]) -> OptimizeResult:
     if status == 0 and iterations >= limit:
         status = 1
     elif status == 0 and (np.isnan(value) or np.isnan(x).any() or np.isnan(gradient).any()):
@@ -86,8 +91,8 @@ def _result(x, value, gradient, iterations: int, limit: int, status: int) -> Opt
     message = {0: "Optimization terminated successfully.", 1: "Maximum number of iterations has been exceeded.",
                2: "Desired error not necessarily achieved due to precision loss.",
                3: "NaN result encountered."}[status]
-    return OptimizeResult(x=x, fun=value, jac=gradient, nit=iterations, status=status, success=status == 0,
-                          message=message)
+    return OptimizeResult(x=x, fun=value, jac=gradient, nit=iterations, nfev=calls[0], njev=calls[1], status=status,
+                          success=status == 0, message=message)
 
 
 def summed_gradient_glm():
