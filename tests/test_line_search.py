@@ -164,6 +164,30 @@ def test_more_thuente_takes_scipys_first_bfgs_step_on_many_lines(name) -> None:
         assert f(reached) <= f(x) + c1 * step.size * slope and abs(g(reached) @ direction) <= c2 * abs(slope)
 
 
+# Rippled lines φ(α) = aα²/2 − α + b·sin(cα + d), searched from the step s, on which Moré–Thuente's
+# flatter-slope step is held to 0.66 of the way across its interval (found by a search over 3,000
+# such lines; the bound binds rarely).
+RIPPLES = [(1.1586, 0.078630, 13.400, -0.45230, 6.4656, 1e-4, 0.9), (1.5649, 0.016375, 19.356, -0.97306, 1.2877, 0.3, 0.32),
+           (0.44372, 0.081102, 9.9260, -0.72811, 0.11709, 1e-4, 0.01), (0.19070, 0.031172, 9.3472, 0.75551, 0.019301, 1e-4, 0.01),
+           (0.33113, 0.24934, 4.3866, -0.89655, 7.6597, 1e-4, 0.01), (0.38978, 0.036416, 17.331, -0.20894, 8.6255, 1e-4, 0.01),
+           (0.11623, 0.21831, 6.6836, 0.90022, 1.2638, 0.45, 0.9)]
+
+
+@pytest.mark.parametrize(("a", "b", "c", "d", "s", "c1", "c2"), RIPPLES)
+def test_more_thuente_takes_scipys_step_where_its_interval_shrinks_slowly(a, b, c, d, s, c1, c2) -> None:
+    def f(x):
+        return float(a * x[0] ** 2 / 2 - x[0] + b * np.sin(c * x[0] + d))
+
+    def g(x):
+        return np.array([a * x[0] - 1 + b * c * np.cos(c * x[0] + d)])
+
+    x = np.zeros(1)
+    theirs = minimize(f, x, jac=g, method="BFGS", options={"maxiter": 1, "hess_inv0": np.array([[s]]), "c1": c1, "c2": c2})
+    step = strong_wolfe_step(f, g, x, -s * g(x), g(x), f(x), f(x) + np.linalg.norm(g(x)) / 2, c1=c1, c2=c2)
+    assert (-s * g(x) * step.size)[0] == pytest.approx(theirs.x[0], rel=1e-12)
+    assert (step.evaluations, step.gradient_evaluations) == (theirs.nfev - 1, theirs.njev - 1)
+
+
 @pytest.mark.filterwarnings("ignore:The line search algorithm did not converge")
 def test_the_zoom_is_scipys_line_search_but_for_its_safeguard() -> None:
     """With SciPy's signed safeguard (scipy/scipy#13695) our bracketing search and zoom is the
@@ -270,3 +294,26 @@ def test_wolfe_constants_out_of_order_are_refused_by_name(c1, c2) -> None:
     with pytest.raises(ValueError, match="0 < c1 < c2 < 1"):
         strong_wolfe_step(quadratic, quadratic_gradient, x, -quadratic_gradient(x), quadratic_gradient(x),
                           quadratic(x), c1=c1, c2=c2)
+
+
+def test_a_function_that_changes_its_argument_gets_the_same_search() -> None:
+    """The search remembers its last point, so f there is made once: on the barrier from 0 the zoom
+    asks again for f at the trial where Moré–Thuente gave up. A function that overwrites its
+    argument must not spoil what is remembered, nor the step, nor the count."""
+
+    def wiping(function):
+        def call(x):
+            result = function(x)
+            x[:] = np.nan
+            return result
+
+        return call
+
+    x = np.zeros(1)
+    gradient, value = barrier_gradient(x), barrier(x)
+    clean = strong_wolfe_step(barrier, barrier_gradient, x, -gradient, gradient, value)
+    wiped = strong_wolfe_step(wiping(barrier), wiping(barrier_gradient), x, -gradient, gradient, value)
+    assert (wiped.size, wiped.value, wiped.evaluations) == (clean.size, clean.value, clean.evaluations)
+    size, evaluations, *_ = line_search(barrier, barrier_gradient, x, -gradient, gradient, value, amax=1e100)
+    # Moré–Thuente makes 1 evaluation, the zoom asks for 3 of which 1 is remembered: SciPy's zoom alone asks for 3
+    assert clean.size == size and clean.evaluations == evaluations

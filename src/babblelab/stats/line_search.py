@@ -92,23 +92,26 @@ class Line:
         self.gradient: np.ndarray | None = None  # at the last point, if made there
 
     def value(self, step: float) -> float:
-        self._move_to(step)
+        at = self._move_to(step)
         if self._value is None:
             self.evaluations += 1
-            self._value = self._value_of(self._at)
+            self._value = self._value_of(at.copy())
         return self._value
 
     def slope(self, step: float) -> float:
-        self._move_to(step)
+        at = self._move_to(step)
         if self.gradient is None:
             self.gradient_evaluations += 1
-            self.gradient = self._gradient_of(self._at)
+            self.gradient = self._gradient_of(at.copy())
         return np.dot(self.gradient, self._direction)
 
-    def _move_to(self, step: float) -> None:
+    def _move_to(self, step: float) -> np.ndarray:
+        """The point at ``step``, remembered (f and ∇f get copies of it, so a function that
+        changes its argument cannot corrupt what is remembered)."""
         at = self._x + step * self._direction
         if self._at is None or not np.array_equal(at, self._at):
             self._at, self._value, self.gradient = at, None, None
+        return self._at
 
     def point(self, step: float) -> Point:
         return Point(step, self.value(step), self.slope(step))
