@@ -58,3 +58,12 @@ def test_too_little_data_gives_no_model():
     result = session_effect(one_session)
     assert result["effects"] == {} and result["wald_p"] is None
     assert by_session(pd.DataFrame({"participant": [], "session": []})).empty
+
+
+def test_a_model_without_a_joint_test_gives_none_not_an_error():
+    """Every session scoring the same (a live programme's first, scripted sessions) leaves the model's
+    covariance singular: the joint Wald test is None, and analyze goes on."""
+    same = pd.DataFrame({"participant": ["a", "a", "b"], "session": ["s1", "s2", "s3"], "programme_session": ["1", "2", "1"],
+                         "human_accuracy": ["0.5", "0.5", "0.5"]})
+    result = session_effect(same)
+    assert result["wald_p"] is None and result["levels"] == [1, 2] and result["participants"] == 2

@@ -75,5 +75,8 @@ def session_effect(sessions: pd.DataFrame, outcome: str = "human_accuracy") -> d
     contrast = np.zeros((len(terms), len(fit.params)))
     for row, name in enumerate(terms):
         contrast[row, list(fit.params.index).index(name)] = 1.0
-    wald = fit.wald_test(contrast, scalar=True)
-    return {**base, "effects": effects, "wald_p": float(wald.pvalue), "converged": bool(fit.converged)}
+    try:
+        wald = float(fit.wald_test(contrast, scalar=True).pvalue)
+    except ValueError:  # a singular covariance (e.g. one participant per session): no joint test
+        wald = None
+    return {**base, "effects": effects, "wald_p": wald, "converged": bool(fit.converged)}

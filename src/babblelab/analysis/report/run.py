@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from babblelab import figures
+from babblelab.analysis.adherence import ProgrammeSource, read_programme_source
 from babblelab.analysis.report import sections
 from babblelab.analysis.report.html import render_html
 from babblelab.analysis.report.numbers import Stage, core_numbers, plain, silent
@@ -57,8 +58,10 @@ def analyze(
     fit_folder = Path(fit_dir) if fit_dir is not None else (out / "fit" if _holds_a_fit(out / "fit") else None)
     with stage(f"reading {source}"):
         data = select_sessions(load_source(str(source), study), include_pilot, include_simulated)
+        programme = _programme_source(str(source), data)
     fits = _fit_sections(fit_folder, data) if fit_folder else []
-    result = compute_stats(data, seed=seed, n_resamples=n_resamples, include_pilot=include_pilot, stage=stage)
+    result = compute_stats(data, seed=seed, n_resamples=n_resamples, include_pilot=include_pilot, stage=stage,
+                           programme=programme)
     for document, _ in fits:
         summary = {"models": list(document["models"]), "participants": document.get("participants")}
         if document["method"] == "hierarchical":
@@ -74,6 +77,15 @@ def analyze(
         (out / "stats.json").write_text(json.dumps(result, indent=2, allow_nan=False) + "\n", encoding="utf-8")
         (out / "report.html").write_text(render_html(result, figure_paths, fit_section), encoding="utf-8")
     return result
+
+
+def _programme_source(source: str, data: StudyData) -> ProgrammeSource | None:
+    """The adherence table beside a programme's sessions (read only when some session is one's)."""
+    from babblelab.analysis.programme import programme_sessions
+
+    if "programme_session" not in data.sessions.columns or programme_sessions(data.sessions).empty:
+        return None
+    return read_programme_source(source, data.study)
 
 
 FIT_FILES = ("fit.json", "fit_hierarchical.json")  # maximum likelihood, hierarchical
@@ -106,14 +118,14 @@ def _fit_sections(folder: Path, data: StudyData) -> list[tuple[dict, str]]:
 
 
 def compute_stats(data: StudyData, *, seed: int, n_resamples: int, include_pilot: bool,
-                  stage: Stage = silent) -> dict:
+                  stage: Stage = silent, programme: ProgrammeSource | None = None) -> dict:
     """stats.json: the core blocks, then each section the study has something for, then the warnings."""
     warnings: list[str] = []
     result = core_numbers(data, seed=seed, n_resamples=n_resamples, include_pilot=include_pilot, warnings=warnings,
                           stage=stage)
     with stage("the report's other sections"):
         for section in sections.SECTIONS:
-            block = section.compute(SectionInput(data, seed, n_resamples, warnings, result))
+            block = section.compute(SectionInput(data, seed, n_resamples, warnings, result, programme))
             if block is not None:
                 result[section.key] = block
     result["warnings"] = list(dict.fromkeys(warnings))  # by_condition and by_feedback often coincide

@@ -10,8 +10,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from babblelab.tables.load import StudyData
+
+if TYPE_CHECKING:
+    from babblelab.analysis.adherence import ProgrammeSource
 
 
 @dataclass(frozen=True)
@@ -23,6 +27,7 @@ class SectionInput:
     n_resamples: int
     warnings: list[str]  # append to it: the notes of the page and stats.json's "warnings" show them
     numbers: dict  # the core blocks (and earlier sections' blocks) already computed, read only
+    programme: ProgrammeSource | None = None  # a programme's adherence table, when the source has one
 
 
 @dataclass(frozen=True)

@@ -6,11 +6,16 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from babblelab.analysis.adherence import COUNTS, adherence_block
 from babblelab.analysis.programme import by_session, participant_curves, programme_sessions, session_effect
 from babblelab.analysis.report.section import Section, SectionInput
 from babblelab.analysis.report.tables import write_csv
 
 PROGRAMME_TABLES = ("programme_by_session.csv", "programme_curves.csv")
+ADHERENCE_TABLES = ("programme_adherence.csv", "programme_adherence_by_session.csv")
+ADHERENCE_COLUMNS = ("condition", "participants", *COUNTS, "adherence", "ci95_low", "ci95_high", "design_effect")
+ADHERENCE_SESSION_COLUMNS = ("programme_session", "planned", "done", "done_late", "not_done", "share_done",
+                             "share_late")
 BY_SESSION_COLUMNS = ("programme_session", "sessions", "participants", "human_accuracy", "mar_auc",
                       "terminal_accuracy", "converged_share", "retention_accuracy", "probed_sessions")
 MODELLED = ("human_accuracy", "mar_auc", "retention_accuracy")
@@ -22,12 +27,15 @@ def programme(given: SectionInput) -> dict | None:
         return None
     summary = by_session(sessions)
     curves = participant_curves(sessions)
+    adherence = {} if given.programme is None else {
+        "adherence": adherence_block(given.programme, sessions, given.seed, given.n_resamples, given.warnings)}
     return {
         "by_session": [{column: _number(row[column]) for column in BY_SESSION_COLUMNS}
                        for _, row in summary.iterrows()],
         "curves": {str(participant): {str(int(k)): _number(v) for k, v in row.items()}
                    for participant, row in curves.iterrows()},
         "session_effect": {outcome: _plain(session_effect(sessions, outcome)) for outcome in MODELLED},
+        **adherence,
     }
 
 
@@ -51,6 +59,22 @@ def write_programme_tables(block: dict, folder: Path) -> None:
     numbers = [str(row["programme_session"]) for row in block["by_session"]]
     write_csv(folder / curves_csv, ["participant", *(f"session_{k}" for k in numbers)],
               [[participant, *(curve.get(k) for k in numbers)] for participant, curve in block["curves"].items()])
+    _write_adherence_tables(block.get("adherence"), folder)
+
+
+def _write_adherence_tables(adherence: dict | None, folder: Path) -> None:
+    """Per condition (and "all"), and per programme session when there is a plan; none without a table."""
+    per_condition, per_session = (folder / name for name in ADHERENCE_TABLES)
+    for path in (per_condition, per_session):
+        path.unlink(missing_ok=True)  # an earlier run's, in a reused folder
+    if adherence is None:
+        return
+    rows = [[name, *(row[c] for c in ADHERENCE_COLUMNS[1:-3]), *row["ci95"], row["design_effect"]]
+            for name, row in adherence["by_condition"].items()]
+    write_csv(per_condition, list(ADHERENCE_COLUMNS), rows)
+    if adherence["by_session"] is not None:
+        write_csv(per_session, list(ADHERENCE_SESSION_COLUMNS),
+                  [[row[c] for c in ADHERENCE_SESSION_COLUMNS] for row in adherence["by_session"]])
 
 
 def draw_programme(block: dict, folder: Path, simulated: bool) -> dict[str, list[Path]]:
@@ -89,5 +113,5 @@ def _nan(value):
     return math.nan if value is None else value
 
 
-SECTION = Section(key="programme", compute=programme, write_tables=write_programme_tables, tables=PROGRAMME_TABLES,
-                  draw=draw_programme)
+SECTION = Section(key="programme", compute=programme, write_tables=write_programme_tables,
+                  tables=PROGRAMME_TABLES + ADHERENCE_TABLES, draw=draw_programme)
