@@ -396,8 +396,8 @@ def write_dataset_files(out: Path, slug: str, columns: dict[str, tuple[str, ...]
 
 # Tables an export may carry beside trials, sessions, questionnaires and probes (``extra_tables``).
 EXTRA_TABLES = {"adherence": "one row per participant of a training programme: sessions planned, done (of which "
-                             "done late), missed and pending on the day the export was written, and adherence, done "
-                             "/ (done + missed); see docs/programme.md."}
+                             "done late), missed and pending on the day the table was written (a simulation's: the "
+                             "day after its last window closed), and adherence, done / (done + missed)."}
 
 
 def _extra_table_lines(slug: str, counts: dict) -> list[str]:
