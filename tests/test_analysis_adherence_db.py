@@ -7,7 +7,9 @@ import json
 
 import pytest
 
+import psychds_rules
 from babblelab.cli import main
+from babblelab.dataset import find_table
 from babblelab.store import open_store
 from babblelab.store.export import export_study
 from server_helpers import days_pass, db_url  # noqa: F401  (db_url is a fixture)
@@ -32,6 +34,11 @@ def test_analyze_of_the_database_reports_the_adherence_of_its_export(programme, 
     engine = open_store(client.db_url)
     export_study(engine, "prog", client.out)
     engine.dispose()
+    name = find_table(client.out, "adherence").name  # the live export names its adherence table
+    assert f"`data/{name}`: 2 rows" in (client.out / "README.md").read_text()
+    assert name in json.loads((client.out / "dataset_description.json").read_text())["description"]
+    found = psychds_rules.validate(client.out)
+    assert not found.errors, found.errors
 
     from_database = _analysed(client.db_url, tmp_path / "from-db")["programme"]["adherence"]
     from_folder = _analysed(str(client.out), tmp_path / "from-folder")["programme"]["adherence"]
