@@ -103,7 +103,7 @@ def test_analyze_counts_the_adherence_the_table_and_simulate_give(simulated, tmp
     assert "exact" in test["method"]
     # the late sessions' retention: every probed session done (sessions 2 and 3 open with probes)
     probed = [r for r in table(find_table(out, "sessions")) if r["retention_probes"] not in ("", "0")]
-    assert block["late_retention"]["sessions"] == len(probed)
+    assert block["late_retention"]["sessions"] == len(probed) and block["late_retention"]["undated_sessions"] == 0
     assert block["late_retention"]["late_sessions"] == everyone["done_late"]
     assert block["late_retention"]["difference"] is not None
     assert not [w for w in stats["warnings"] if w.startswith("adherence:")]  # the two tables agree
@@ -246,6 +246,9 @@ def test_the_late_retention_model_finds_a_planted_drop_and_none_where_there_is_n
     assert result["ci95"][0] < result["difference"] < result["ci95"][1] < 0
     on_time = late_retention(frame.assign(late=False))
     assert on_time["difference"] is None and on_time["late_sessions"] == 0
+    undated = frame.copy()
+    undated.loc[:4, "late"] = None  # no start time: counted apart, not in the model
+    assert late_retention(undated)["undated_sessions"] == 5 and late_retention(undated)["sessions"] == 55
 
 
 def test_the_per_session_counts_keep_missed_sessions_as_not_done(simulated):

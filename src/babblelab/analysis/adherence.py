@@ -260,9 +260,11 @@ def late_retention(status: pd.DataFrame) -> dict:
     than two participants)."""
     import statsmodels.formula.api as smf
 
-    probed = status[status["done"] & status["retention_accuracy"].notna() & status["late"].notna()].copy()
+    with_probes = status[status["done"] & status["retention_accuracy"].notna()]
+    probed = with_probes[with_probes["late"].notna()].copy()
     probed["late"] = probed["late"].astype(bool).astype(float)
     base: dict[str, Any] = {"sessions": len(probed), "late_sessions": int(probed["late"].sum()),
+                            "undated_sessions": len(with_probes) - len(probed),  # no start time: left out
                             "participants": int(probed["participant"].nunique()),
                             "late_mean": _mean(probed, 1.0), "on_time_mean": _mean(probed, 0.0),
                             "difference": None, "se": None, "p": None, "ci95": [None, None], "converged": None}
