@@ -22,3 +22,27 @@ robot = "{robot}"
 retention_trials = {probes}
 """
     return toml + "".join(f'[[conditions]]\nname = "{name}"\nfeedback = "{name}"\n' for name in conditions)
+
+
+def memory_programme_toml(robot: str = "persistent", probes: int = 3) -> str:
+    """The two-condition memory-training programme the export and analysis tests simulate: 3 sessions
+    two days apart, a day's window, up to 16 trials a session until the robot converges."""
+    return f"""
+slug = "memory-programme"
+title = "Memory training with the robot"
+[[conditions]]
+name = "dot"
+feedback = "dot"
+[[conditions]]
+name = "nondot"
+feedback = "nondot"
+[end]
+rule = "converged"
+max_iterations = 16
+[programme]
+sessions = 3
+every_days = 2
+window_days = 1
+robot = "{robot}"
+retention_trials = {probes}
+"""

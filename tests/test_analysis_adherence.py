@@ -22,26 +22,8 @@ from babblelab.analysis.adherence import (
 from babblelab.cli import main
 from babblelab.dataset import find_table
 from babblelab.study.config import ProgrammeSpec
+from programme_studies import memory_programme_toml
 
-PROGRAMME = """
-slug = "memory-programme"
-title = "Memory training with the robot"
-[[conditions]]
-name = "dot"
-feedback = "dot"
-[[conditions]]
-name = "nondot"
-feedback = "nondot"
-[end]
-rule = "converged"
-max_iterations = 16
-[programme]
-sessions = 3
-every_days = 2
-window_days = 1
-robot = "persistent"
-retention_trials = 3
-"""
 PARTICIPANTS = 10  # per condition
 LATE_AND_MISSED = ("--miss-probability", "0.3", "--late-probability", "0.5")
 
@@ -54,7 +36,7 @@ def simulated(tmp_path_factory) -> tuple[Path, dict]:
 
     folder = tmp_path_factory.mktemp("adherence")
     config = folder / "programme.toml"
-    config.write_text(PROGRAMME)
+    config.write_text(memory_programme_toml())
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed):
         assert main(["simulate", "--config", str(config), "--sessions", str(PARTICIPANTS), "--out",

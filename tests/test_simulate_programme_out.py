@@ -16,26 +16,8 @@ from babblelab.dataset import DATA_FOLDER, EVENTS_FILE
 from babblelab.session.events import Event
 from babblelab.session.programme import PastSession, replay_programme
 from babblelab.study import parse_study
+from programme_studies import memory_programme_toml
 
-PROGRAMME = """
-slug = "memory-programme"
-title = "Memory training with the robot"
-[[conditions]]
-name = "dot"
-feedback = "dot"
-[[conditions]]
-name = "nondot"
-feedback = "nondot"
-[end]
-rule = "converged"
-max_iterations = 16
-[programme]
-sessions = 3
-every_days = 2
-window_days = 1
-robot = "{robot}"
-retention_trials = {probes}
-"""
 PARTICIPANTS = 6
 
 
@@ -46,7 +28,7 @@ def simulated(tmp_path: Path, capsys, robot: str = "persistent", probes: int = 3
               participants: int = PARTICIPANTS) -> tuple[Path, dict]:
     """A small programme simulated with --out: (its folder, the summary --json printed)."""
     config = tmp_path / f"{robot}.toml"
-    config.write_text(PROGRAMME.format(robot=robot, probes=probes))
+    config.write_text(memory_programme_toml(robot, probes))
     out = tmp_path / f"sim-{robot}"
     capsys.readouterr()
     assert main(["simulate", "--config", str(config), "--sessions", str(participants), "--out", str(out),
@@ -98,7 +80,7 @@ def test_the_exported_logs_replay_with_the_live_sessions_code(tmp_path, capsys, 
     before left), give back every event: the trials, the probes and the robot_memory digests. With
     missed sessions, the session after one starts from the last one done, as a live one would."""
     out, _ = simulated(tmp_path, capsys, "persistent", 3, *flags)
-    study = parse_study(PROGRAMME.format(robot="persistent", probes=3))
+    study = parse_study(memory_programme_toml("persistent", 3))
     by_session = logs(out)
     order = defaultdict(list)
     for row in table(out, "sessions"):
@@ -186,7 +168,7 @@ def test_more_than_six_curves_show_each_conditions_first_and_last_session(tmp_pa
     from babblelab.simulate.programme_export import mar_curves
 
     config = tmp_path / "four.toml"
-    config.write_text(PROGRAMME.format(robot="persistent", probes=0).replace("sessions = 3", "sessions = 4"))
+    config.write_text(memory_programme_toml("persistent", 0).replace("sessions = 3", "sessions = 4"))
     assert main(["simulate", "--config", str(config), "--sessions", "4", "--json", "--no-progress"]) == 0
     summary = json.loads(capsys.readouterr().out)
     curves = mar_curves(summary)
@@ -204,7 +186,7 @@ def test_a_fresh_robots_programme_out_has_no_probes_and_no_memory(tmp_path, caps
 
 def test_a_programme_out_folder_that_cannot_be_written_is_a_clear_error(tmp_path: Path, capsys) -> None:
     config = tmp_path / "programme.toml"
-    config.write_text(PROGRAMME.format(robot="persistent", probes=3))
+    config.write_text(memory_programme_toml("persistent", 3))
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder")
     out = blocker / "out"
