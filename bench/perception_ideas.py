@@ -56,7 +56,7 @@ from babblelab.mind.perception.evaluate import evaluate, rendered_dataset, split
 from babblelab.mind.perception.features import foveated, mirrored, normalise_descriptors, to_gray
 from babblelab.mind.perception.perceptron import initial_weights, widrow_hoff
 from babblelab.mind.perception.sift import _DEVELOPMENT, _WEIGHTS, PerceptionParams, _development_views, derive_seed
-from babblelab.mind.perception.som import adapt_online, best_matching_units, train_som
+from babblelab.mind.perception.som import SomParams, adapt_online, best_matching_units, train_som
 
 DATA = Path(__file__).resolve().parent.parent / "tests" / "data"
 SEEDS = 5
@@ -138,6 +138,26 @@ class Idea:
     habitual: bool = True
     """VF is taken relative to the habitual (development-mean) encoding; False: the encoding itself."""
     oracle: bool = False
+    crop: float = 0.0
+    """Above 0 (foveal resolution): SIFT also runs on the frame's centre square of this side (a
+    fraction of the frame), cut from the full-resolution frame and resized to ``crop_size``
+    pixels; the centre histograms count the crop's keypoints, the whole frame's the frame's."""
+    crop_size: int = 154
+    crop_keypoints: int = SIFT.max_keypoints
+    centre_som: bool = False
+    """A second map of the same size, trained only on the development keypoints in the centre
+    disc, gives the centre histograms their units."""
+    test_mirror: bool = False
+    """Classify by the mean ISP of the view and its mirror image (descriptors permuted)."""
+    clahe: float = 0.0
+    """Above 0: local contrast equalisation (OpenCV CLAHE, this clip limit, ``clahe_tiles``²
+    tiles) of the grey frame (and crop) before the fovea: a dim, smoothly shaded object gets
+    gradients as strong as a brightly lit wall's, so SIFT's strongest cut does not favour the
+    lighting."""
+    clahe_tiles: int = 4
+    centre_gain: float = 1.0
+    """The centre's histograms (every cell after the whole frame's) weigh this much more in VF
+    than the whole frame's before VF is scaled to unit length."""
 
     def __post_init__(self) -> None:
         if SOM.rows != SOM.cols or SOM.layout != "centre" or not SIFT.root_sift or EARLIER_DEFAULTS.colour_bins:
@@ -145,12 +165,18 @@ class Idea:
         if self.encoding not in ("histogram", "residual", "both") or not set(self.residual_norm.split("+")) <= {
                 "intra", "ssr", "rn"}:
             raise SystemExit(f"unknown encoding {self.encoding!r} or residual_norm {self.residual_norm!r}")
+        if self.centre_som and (self.encoding != "histogram" or self.dense_cell or self.unit_weights != "none"
+                                or self.whole_only or self.soft):
+            raise SystemExit("a centre map is measured with the plain histograms only")
+        if self.crop and (self.dense or self.oracle):
+            raise SystemExit("a foveal crop is measured without dense grids or the oracle")
 
     @property
     def sift_key(self) -> tuple:
         return (self.work_size, self.octave_layers, self.edge_threshold, self.contrast_threshold, self.sigma,
                 self.detected, self.fovea,
-                self.dense, self.dense_span, self.dense_size, self.dense_scales, self.dense_alone)
+                self.dense, self.dense_span, self.dense_size, self.dense_scales, self.dense_alone,
+                self.crop, self.crop_size, self.crop_keypoints, self.clahe, self.clahe_tiles)
 
 
 IDEAS: dict[str, tuple[Idea, tuple[str, ...]]] = {
@@ -250,6 +276,58 @@ IDEAS: dict[str, tuple[Idea, tuple[str, ...]]] = {
         Idea(fovea=0.3, encoding="residual", residual_norm="rn+intra"), SETS),
     "fovea 0.3 + residuals, each to unit length, signed square root and intra-normalised": (
         Idea(fovea=0.3, encoding="residual", residual_norm="rn+ssr+intra"), SETS),
+    "fovea 0.3 + foveal crop 0.6 at 154 px, whole frame at 144 px": (
+        Idea(fovea=0.3, crop=0.6, crop_size=154, work_size=144), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px, whole frame at 160 px": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=160), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px, whole frame at 128 px": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=128), SETS),
+    "fovea 0.3 + foveal crop 0.7 at 179 px, whole frame at 128 px": (
+        Idea(fovea=0.3, crop=0.7, crop_size=179, work_size=128), SETS),
+    "fovea 0.3 + foveal crop 0.6 at 192 px, whole frame at 128 px": (
+        Idea(fovea=0.3, crop=0.6, crop_size=192, work_size=128), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 192 px, whole frame at 128 px": (
+        Idea(fovea=0.3, crop=0.5, crop_size=192, work_size=128), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px, whole frame at 112 px": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=112), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 64 px, whole frame at 128 px (the crop at the frame's scale)": (
+        Idea(fovea=0.3, crop=0.5, crop_size=64, work_size=128), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 96 px, whole frame at 128 px": (
+        Idea(fovea=0.3, crop=0.5, crop_size=96, work_size=128), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 160 px, whole frame at 128 px": (
+        Idea(fovea=0.3, crop=0.5, crop_size=160, work_size=128), SETS),
+    "fovea 0.3 + foveal crop 0.4 at 102 px, whole frame at 128 px": (
+        Idea(fovea=0.3, crop=0.4, crop_size=102, work_size=128), SETS),
+    "fovea 0.3 + foveal crop 0.4 at 128 px, whole frame at 128 px": (
+        Idea(fovea=0.3, crop=0.4, crop_size=128, work_size=128), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px, whole frame at 128 px, 75 keypoints each": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=128, detected=75, kept=75, crop_keypoints=75), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px, whole frame at 128 px + centre map": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=128, centre_som=True), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px, whole frame at 128 px + SOM 16×16": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=128, som_side=16), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px, whole frame at 128 px + learn mirrored + a third histogram within 0.15": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=128, mirrored=True, inner_radius=0.15), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px, whole frame at 128 px + 75 keypoints + SOM 12×12 + learn mirrored + a third histogram within 0.15": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=128, detected=75, kept=75, som_side=12, mirrored=True,
+             inner_radius=0.15), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px, whole frame at 128 px + 75 keypoints + SOM 16×16 + learn mirrored + a third histogram within 0.15": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=128, detected=75, kept=75, som_side=16, mirrored=True,
+             inner_radius=0.15), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px, whole frame at 128 px + 75 keypoints + SOM 16×16 + octave layers 5 + learn mirrored + a third histogram within 0.15 + 3 passes": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=128, detected=75, kept=75, som_side=16, octave_layers=5,
+             mirrored=True, inner_radius=0.15, passes=3), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px, whole frame at 128 px, 75 keypoints each + SOM 16×16 + octave layers 5 + learn mirrored + a third histogram within 0.15 + 3 passes": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=128, detected=75, kept=75, crop_keypoints=75, som_side=16,
+             octave_layers=5, mirrored=True, inner_radius=0.15, passes=3), SETS),
+    "fovea 0.3 + local contrast equalised (CLAHE clip 2, 4×4 tiles)": (Idea(fovea=0.3, clahe=2.0), SETS),
+    "fovea 0.3 + local contrast equalised (CLAHE clip 2, 8×8 tiles)": (Idea(fovea=0.3, clahe=2.0, clahe_tiles=8), SETS),
+    "fovea 0.3 + local contrast equalised (CLAHE clip 4, 4×4 tiles)": (Idea(fovea=0.3, clahe=4.0), SETS),
+    "fovea 0.3 + the centre's histograms weigh 1.5× in VF": (Idea(fovea=0.3, centre_gain=1.5), SETS),
+    "fovea 0.3 + the centre's histograms weigh 2× in VF": (Idea(fovea=0.3, centre_gain=2.0), SETS),
+    "fovea 0.3 + centre map": (Idea(fovea=0.3, centre_som=True), SETS),
+    "fovea 0.3 + test-time mirror": (Idea(fovea=0.3, test_mirror=True), SETS),
+    "fovea 0.3 + learn mirrored + test-time mirror": (Idea(fovea=0.3, mirrored=True, test_mirror=True), SETS),
     "oracle + residuals": (Idea(detected=0, oracle=True, encoding="residual"), ("shaded",)),
     "oracle + residuals to the 2 nearest units + learn mirrored + a third cell within 0.15": (
         Idea(detected=0, oracle=True, encoding="residual", soft=2, mirrored=True, inner_radius=0.15), ("shaded",)),
@@ -267,7 +345,7 @@ IDEAS: dict[str, tuple[Idea, tuple[str, ...]]] = {
 def keypoints(image: np.ndarray, idea: Idea) -> Keypoints:
     """RootSIFT descriptors, positions, sizes (fractions of the frame) and responses, strongest
     first; and the dense grid's descriptors and positions (``grid_desc``, ``grid_pos``)."""
-    gray = to_gray(image, idea.work_size)
+    gray = equalised(to_gray(image, idea.work_size), idea)
     if idea.fovea:
         gray = foveated(gray, idea.fovea)
     detector = cv2.SIFT_create(nfeatures=idea.detected, nOctaveLayers=idea.octave_layers,  # type: ignore[attr-defined]
@@ -278,6 +356,10 @@ def keypoints(image: np.ndarray, idea: Idea) -> Keypoints:
                        "grid_energy": np.zeros(0)}
     if idea.dense:
         grid = dict(zip(("grid_desc", "grid_pos", "grid_energy"), grid_descriptors(gray, idea)))
+    if idea.crop:
+        crop_desc, crop_pos = centre_crop_features(image, idea)
+        grid = {"grid_desc": np.zeros((0, 128), np.float32), "grid_pos": np.zeros((0, 2)), "grid_energy": np.zeros(0),
+                "crop_desc": crop_desc, "crop_pos": crop_pos}
     found, described = detector.detectAndCompute(gray, None) if not idea.dense_alone else ((), None)
     if described is None or not found:
         return {"desc": np.zeros((0, 128), np.float32), "pos": np.zeros((0, 2)), "size": np.zeros(0),
@@ -287,6 +369,46 @@ def keypoints(image: np.ndarray, idea: Idea) -> Keypoints:
             "pos": np.array([found[i].pt for i in order]) / frame,
             "size": np.array([found[i].size for i in order]) / frame.max(),
             "resp": np.array([found[i].response for i in order]), **grid}
+
+
+def equalised(gray: np.ndarray, idea: Idea) -> np.ndarray:
+    """The grey frame with its local contrast equalised (CLAHE) when the idea asks for it."""
+    if not idea.clahe:
+        return gray
+    return cv2.createCLAHE(clipLimit=idea.clahe, tileGridSize=(idea.clahe_tiles, idea.clahe_tiles)).apply(gray)
+
+
+def centre_crop(image: np.ndarray, idea: Idea) -> np.ndarray:
+    """The grey centre square of side ``crop`` (of the frame), cut at full resolution and resized
+    to ``crop_size`` pixels; foveated as that part of the foveated frame would be (σ in the
+    crop's own fractions is σ / crop), so the crop sees the same object with more pixels."""
+    gray = to_gray(image, max(image.shape[:2]))
+    rows, cols = gray.shape
+    side = max(8, int(round(idea.crop * min(rows, cols))))
+    top, left = (rows - side) // 2, (cols - side) // 2
+    square = gray[top:top + side, left:left + side]
+    shrink = cv2.INTER_AREA if idea.crop_size < side else cv2.INTER_LINEAR
+    square = equalised(cv2.resize(square, (idea.crop_size, idea.crop_size), interpolation=shrink), idea)
+    return foveated(square, idea.fovea / idea.crop) if idea.fovea else square
+
+
+def centre_crop_features(image: np.ndarray, idea: Idea) -> tuple[np.ndarray, np.ndarray]:
+    """RootSIFT descriptors of the centre crop, strongest first, and their positions as fractions
+    of the whole frame (the crop is centred, so mirror images and the centre disc still apply)."""
+    square = centre_crop(image, idea)
+    found, described = _crop_detector(idea.crop_keypoints, idea.octave_layers, idea.contrast_threshold,
+                                      idea.edge_threshold, idea.sigma).detectAndCompute(square, None)
+    if described is None or not found:
+        return np.zeros((0, 128), np.float32), np.zeros((0, 2))
+    order = np.argsort([-k.response for k in found], kind="stable")[: idea.crop_keypoints]
+    inside = np.array([found[i].pt for i in order]).reshape(-1, 2) / idea.crop_size
+    return normalise_descriptors(described[order], root_sift=True), 0.5 + (inside - 0.5) * idea.crop
+
+
+@functools.lru_cache(maxsize=8)
+def _crop_detector(keypoints: int, octave_layers: int, contrast: float, edge: float, sigma: float) -> cv2.SIFT:
+    return cv2.SIFT_create(nfeatures=keypoints, nOctaveLayers=octave_layers,  # type: ignore[attr-defined]
+                           contrastThreshold=contrast, edgeThreshold=edge, sigma=sigma)
 
 
 def dense_keypoints(shape: tuple[int, ...], grid: int, span: float, size: float, scales: int,
@@ -336,7 +458,8 @@ def gradient_energy(gray: np.ndarray, placed: Sequence[cv2.KeyPoint]) -> np.ndar
 
 
 Seen = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-"""(descriptors, positions, vote weights, whether each is a grid point)"""
+"""(descriptors, positions, vote weights, where each comes from: DETECTED, GRID or CROP)"""
+DETECTED, GRID, CROP = 0, 1, 2
 
 
 def chosen(found: Keypoints, idea: Idea) -> Seen:
@@ -351,9 +474,11 @@ def chosen(found: Keypoints, idea: Idea) -> Seen:
     votes = (found["size"][keep] / 0.02) ** idea.size_vote
     grid = np.argsort(-found["grid_energy"], kind="stable")[: int(round(idea.dense_kept * len(found["grid_energy"])))]
     grid.sort()
-    return (np.vstack([found["desc"][keep], found["grid_desc"][grid]]),
-            np.vstack([found["pos"][keep], found["grid_pos"][grid]]),
-            np.r_[votes, np.ones(len(grid))], np.r_[np.zeros(len(keep), bool), np.ones(len(grid), bool)])
+    crop_desc, crop_pos = found.get("crop_desc", np.zeros((0, 128), np.float32)), found.get("crop_pos", np.zeros((0, 2)))
+    return (np.vstack([found["desc"][keep], found["grid_desc"][grid], crop_desc]),
+            np.vstack([found["pos"][keep], found["grid_pos"][grid], crop_pos]),
+            np.r_[votes, np.ones(len(grid)), np.ones(len(crop_desc))],
+            np.r_[np.full(len(keep), DETECTED), np.full(len(grid), GRID), np.full(len(crop_desc), CROP)])
 
 
 def assignment(codebook: np.ndarray, descriptors: np.ndarray, idea: Idea) -> tuple[np.ndarray, np.ndarray]:
@@ -369,8 +494,12 @@ def assignment(codebook: np.ndarray, descriptors: np.ndarray, idea: Idea) -> tup
 
 
 def cell_weights(seen: Seen, idea: Idea) -> tuple[np.ndarray, ...]:
-    """Per spatial cell of the idea's layout, each descriptor's weight in it (whole frame, centre, …)."""
-    _, positions, votes, on_grid = seen
+    """Per spatial cell of the idea's layout, each descriptor's weight in it (whole frame, centre, …).
+    With a foveal crop the whole frame's cells count the small frame's keypoints and the centre's
+    cells the crop's, each set where it was seen at its own resolution."""
+    _, positions, votes, source = seen
+    on_grid = source == GRID
+    outer, inner = (votes * (source != CROP), votes * (source == CROP)) if idea.crop else (votes, votes)
     squared = ((positions - 0.5) ** 2).sum(axis=1)
     whole = np.exp(-squared / (2 * idea.whole_sigma**2)) if idea.whole_sigma else np.ones(len(squared))
     centre = (np.exp(-squared / (2 * idea.centre_sigma**2)) if idea.centre_sigma
@@ -378,29 +507,61 @@ def cell_weights(seen: Seen, idea: Idea) -> tuple[np.ndarray, ...]:
     if idea.surround:
         whole = whole * (squared >= SOM.centre_radius**2)
     weights: tuple[np.ndarray, ...] = ((whole * votes * ~on_grid, centre * votes * ~on_grid, votes * on_grid)
-                                       if idea.dense_cell else (whole * votes, centre * votes))
+                                       if idea.dense_cell else (whole * outer, centre * inner))
     if idea.whole_only:
         weights = weights[:1]
     if idea.inner_radius:
-        weights += (votes * (squared < idea.inner_radius**2),)
+        weights += (inner * (squared < idea.inner_radius**2),)
     if idea.centre_quadrants:
         quadrant = (positions[:, 1] >= 0.5) * 2 + (positions[:, 0] >= 0.5)
-        weights += tuple(centre * votes * (quadrant == q) for q in range(4))
+        weights += tuple(centre * inner * (quadrant == q) for q in range(4))
     if idea.frame_quadrants:
         quadrant = (positions[:, 1] >= 0.5) * 2 + (positions[:, 0] >= 0.5)
-        weights += tuple(votes * (quadrant == q) for q in range(4))
+        weights += tuple(outer * (quadrant == q) for q in range(4))
     return weights
 
 
 def histogram(codebook: np.ndarray, seen: Seen, idea: Idea) -> np.ndarray:
     """The centre layout's two histograms (whole frame, centre), each vote weighted as the idea
-    says; with ``dense_cell`` the grid's own histogram follows them."""
-    units, shares = assignment(codebook, seen[0], idea)
+    says; with ``dense_cell`` the grid's own histogram follows them. With ``centre_som`` the
+    codebook holds two maps one after the other, and every cell after the first counts on the
+    second (the centre's) map."""
+    maps = np.split(codebook, 2) if idea.centre_som else [codebook]
+    assigned = [assignment(units_of, seen[0], idea) for units_of in maps]
     cells = []
-    for weight in cell_weights(seen, idea):
-        counts = np.bincount(units.ravel(), weights=(weight[:, None] * shares).ravel(), minlength=len(codebook))
+    for c, weight in enumerate(cell_weights(seen, idea)):
+        units, shares = assigned[min(c, len(maps) - 1)]
+        counts = np.bincount(units.ravel(), weights=(weight[:, None] * shares).ravel(), minlength=len(maps[0]))
         cells.append((counts / max(weight.sum(), 1e-12)) ** SOM.power)
     return np.concatenate(cells)
+
+
+def in_centre(seen: Seen, idea: Idea) -> np.ndarray:
+    """Which of a view's descriptors the centre histogram counts (what a centre map learns from)."""
+    return cell_weights(seen, idea)[1] > 0
+
+
+def trained_maps(seen: list[Seen], som: SomParams, seed: int, idea: Idea) -> np.ndarray:
+    """The development codebook: one map on every descriptor, and with ``centre_som`` a second
+    one of the same size on the centre's descriptors only, stacked after it."""
+    codebook = train_som(np.vstack([s[0] for s in seen]), som, np.random.default_rng(derive_seed(seed, _DEVELOPMENT)))
+    if not idea.centre_som:
+        return codebook
+    central = np.vstack([s[0][in_centre(s, idea)] for s in seen])
+    return np.vstack([codebook, train_som(central, som, np.random.default_rng(derive_seed(seed, _DEVELOPMENT, _CENTRE_MAP)))])
+
+
+def adapted(codebook: np.ndarray, seen: Seen, views_seen: int, som: SomParams, idea: Idea) -> np.ndarray:
+    """One online step: the map on every descriptor, a centre map on the centre's (when it has any)."""
+    if not idea.centre_som:
+        return adapt_online(codebook, seen[0], views_seen, som)
+    whole, centre = np.split(codebook, 2)
+    central = seen[0][in_centre(seen, idea)]
+    return np.vstack([adapt_online(whole, seen[0], views_seen, som),
+                      adapt_online(centre, central, views_seen, som) if len(central) else centre])
+
+
+_CENTRE_MAP = 0xCE27E  # the centre map's development stream (the views' own streams are 0, 1, … 71)
 
 
 def residuals(codebook: np.ndarray, seen: Seen, idea: Idea) -> np.ndarray:
@@ -478,7 +639,7 @@ class Bench:
     def development(self, seed: int, idea: Idea) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Codebook, habitual histogram and unit weights after the robot's development (as the
         pipeline's, with the idea's keypoints)."""
-        key = (seed, dataclasses.replace(idea, passes=1, mirrored=False, oracle=False))  # what learning alone changes
+        key = (seed, dataclasses.replace(idea, passes=1, mirrored=False, oracle=False, test_mirror=False))  # what learning alone changes
         if key not in self._developments:
             views = _development_views(seed, SOM.pretrain_views, SOM.development)
             if idea.augment != "none":
@@ -487,7 +648,7 @@ class Bench:
                 views = changed if idea.augment == "replaced" else views + changed
             seen = [chosen(found, idea) for found in self.described(f"development {seed} {idea.augment}", views, idea)]
             som = dataclasses.replace(SOM, rows=idea.som_side, cols=idea.som_side)
-            codebook = train_som(np.vstack([s[0] for s in seen]), som, np.random.default_rng(derive_seed(seed, _DEVELOPMENT)))
+            codebook = trained_maps(seen, som, seed, idea)
             histograms = np.array([encoded(codebook, s, idea) for s in seen if len(s[0])])
             habitual = histograms.mean(axis=0) if idea.habitual else np.zeros(histograms.shape[1])
             self._developments[key] = (codebook, habitual, unit_weights(codebook, seen, histograms, idea))
@@ -515,7 +676,7 @@ class Bench:
                         mirror_vf = view_features(codebook, mirror, idea, (codebook, baseline, weights))
                         w = widrow_hoff(w, mirror_vf, np.eye(len(classes))[c], LEARNING_RATE)
                         learnt.append((mirror_vf, c))
-                    codebook = adapt_online(codebook, seen[0], views_seen, som)
+                    codebook = adapted(codebook, seen, views_seen, som, idea)
                     views_seen += 1
                     learnt.append((vf, c))
         for _ in range(idea.passes - 1):
@@ -523,8 +684,13 @@ class Bench:
                 w = widrow_hoff(w, vf, np.eye(len(classes))[c], LEARNING_RATE)
         def predicted(cls: str, i: int) -> int:
             seen = chosen(found[cls][i], idea)
-            return int(np.argmax(view_features(codebook, seen, idea, (codebook, baseline, weights)) @ w)) \
-                if len(seen[0]) else -1
+            if not len(seen[0]):
+                return -1
+            isp = view_features(codebook, seen, idea, (codebook, baseline, weights)) @ w
+            if idea.test_mirror:  # the view and its mirror image vote alike
+                mirror = (*mirrored(seen[0], seen[1]), seen[2], seen[3])
+                isp = (isp + view_features(codebook, mirror, idea, (codebook, baseline, weights)) @ w) / 2
+            return int(np.argmax(isp))
 
         guesses = [(predicted(cls, i), c) for c, cls in enumerate(classes) for i in test[cls]]
         learnt_back = [(predicted(cls, i), c) for c, cls in enumerate(classes) for i in train[cls][:VIEWS_LEARNT]]
@@ -563,7 +729,9 @@ def unit_weights(codebook: np.ndarray, seen: list, histograms: np.ndarray, idea:
                 hits += np.bincount(units, minlength=len(codebook))
         share = near.sum() / hits.sum()
         return np.tile((near + share) / (hits + 1) / share, 2)
-    return np.ones(histograms.shape[1])
+    weights = np.ones(histograms.shape[1])
+    weights[len(codebook) // (2 if idea.centre_som else 1):] = idea.centre_gain  # the centre's cells
+    return weights
 
 
 def on_object(found: Keypoints, mask: np.ndarray) -> Keypoints:
@@ -662,6 +830,32 @@ def grid_cost(views: list[np.ndarray]) -> dict:
             for name, ms in cpu.items()}
 
 
+def crop_cost(views: list[np.ndarray]) -> dict:
+    """CPU ms per view from the RGB frame to its descriptors, interleaved: the pipeline's SIFT
+    (the baseline: grey, shrunk to 192 px, foveated, ≤150 keypoints) against each foveal-crop
+    idea (the whole frame shrunk further, and the centre crop at its own size)."""
+    current = PerceptionParams().sift
+    ideas = {name: idea for name, (idea, _) in IDEAS.items() if idea.crop}
+    detector = cv2.SIFT_create(nfeatures=current.max_keypoints, nOctaveLayers=current.octave_layers,  # type: ignore[attr-defined]
+                               contrastThreshold=current.contrast_threshold, edgeThreshold=current.edge_threshold)
+
+    def pipeline(view: np.ndarray) -> object:
+        return detector.detectAndCompute(foveated(to_gray(view, current.work_size), current.fovea), None)
+
+    steps: dict[str, Callable[[np.ndarray], object]] = {"pipeline SIFT (baseline)": pipeline}
+    for name, idea in ideas.items():
+        steps[name] = functools.partial(keypoints, idea=idea)
+        steps[f"{name}: the crop alone"] = functools.partial(centre_crop_features, idea=idea)
+    cpu: dict[str, list[float]] = {name: [] for name in steps}
+    for view in views:
+        for name, step in steps.items():
+            start = time.thread_time()
+            step(view)
+            cpu[name].append((time.thread_time() - start) * 1000)
+    return {name: {"median": round(float(np.median(ms)), 3), "p95": round(float(np.percentile(ms, 95)), 3)}
+            for name, ms in cpu.items()}
+
+
 def encoding_cost(views: list[np.ndarray]) -> dict:
     """CPU ms per view, interleaved: from the descriptors' best-matching units to the Widrow–Hoff
     step, for the histograms (the baseline, as the pipeline's defaults count them) and for each
@@ -706,8 +900,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--only", nargs="*", default=None, help="measure only the ideas whose names contain one of these")
     parser.add_argument("--timing", action="store_true", help="time SIFT and the dense grids, measure nothing else")
+    parser.add_argument("--timing-crop", action="store_true",
+                        help="time the pipeline's SIFT against the foveal crops' two SIFTs, measure nothing else")
     args = parser.parse_args()
     cv2.setNumThreads(1)
+    if args.timing_crop:
+        shaded, _, _ = validation_folders()
+        views = [v for view_list in shaded.values() for v in view_list]
+        print(json.dumps({"cpu_ms_per_view": crop_cost(views), "load_average": os.getloadavg()},
+                         indent=1, ensure_ascii=False))
+        return
     if args.timing:
         shaded, _, _ = validation_folders()
         views = [v for view_list in shaded.values() for v in view_list]
