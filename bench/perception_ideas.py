@@ -6,7 +6,8 @@ mean over 5 seeds with a 95 % t-interval (each seed: its own visual development,
 The ideas (keypoint scale, choice and density (a dense grid of SIFT descriptors), SIFT settings,
 spatial layouts, unit weights, soft assignment, larger maps, changed development views,
 replayed Widrow–Hoff passes, encoding a view by its descriptors' residuals to their units
-(VLAD) instead of the histogram) are not options of the pipeline: this script re-counts the codebook
+(VLAD) instead of the histogram, a foveal crop described at its own resolution, a second map
+for the centre, a test-time mirror, local contrast equalisation) are not options of the pipeline: this script re-counts the codebook
 histogram of the real pipeline's parts (OpenCV SIFT, ``train_som``, ``best_matching_units``,
 ``adapt_online``, ``widrow_hoff``, the seeded split) with each change. Every row starts from the
 earlier defaults (``EARLIER_DEFAULTS``: today's defaults with ``sift.fovea`` 0) and says which
@@ -25,7 +26,10 @@ in memory by the same scripts at indices the folders do not hold:
 (detection and description of the foveated frame) and what each dense grid adds to it; and, from
 the descriptors to the Widrow–Hoff step, the histograms against each residual encoding.
 
-Usage:  nice -n 10 .venv/bin/python bench/perception_ideas.py [--only fovea ...] [--timing]
+``--timing-crop`` times, per shaded validation view, the pipeline's ``sift_features`` against
+each foveal crop's two SIFTs (the smaller whole frame and the crop).
+
+Usage:  nice -n 10 .venv/bin/python bench/perception_ideas.py [--only fovea ...] [--timing] [--timing-crop]
         (all ideas: ≈25 min CPU)
 """
 
@@ -53,7 +57,14 @@ from scipy import stats
 from babblelab.images.folder import load_folder
 from babblelab.images.render import OBJECT_IDS
 from babblelab.mind.perception.evaluate import evaluate, rendered_dataset, split_train_test
-from babblelab.mind.perception.features import foveated, mirrored, normalise_descriptors, to_gray
+from babblelab.mind.perception.features import (
+    SiftParams,
+    foveated,
+    mirrored,
+    normalise_descriptors,
+    sift_features,
+    to_gray,
+)
 from babblelab.mind.perception.perceptron import initial_weights, widrow_hoff
 from babblelab.mind.perception.sift import _DEVELOPMENT, _WEIGHTS, PerceptionParams, _development_views, derive_seed
 from babblelab.mind.perception.som import SomParams, adapt_online, best_matching_units, train_som
@@ -144,6 +155,10 @@ class Idea:
     pixels; the centre histograms count the crop's keypoints, the whole frame's the frame's."""
     crop_size: int = 154
     crop_keypoints: int = SIFT.max_keypoints
+    """Keypoints SIFT keeps in the crop (by response); 0: all (for the oracle rows)."""
+    crop_beside: bool = False
+    """The crop's centre histogram comes after the frame's own two (whole frame, centre) instead
+    of replacing the frame's centre histogram."""
     centre_som: bool = False
     """A second map of the same size, trained only on the development keypoints in the centre
     disc, gives the centre histograms their units."""
@@ -168,8 +183,8 @@ class Idea:
         if self.centre_som and (self.encoding != "histogram" or self.dense_cell or self.unit_weights != "none"
                                 or self.whole_only or self.soft):
             raise SystemExit("a centre map is measured with the plain histograms only")
-        if self.crop and (self.dense or self.oracle):
-            raise SystemExit("a foveal crop is measured without dense grids or the oracle")
+        if self.crop and self.dense:
+            raise SystemExit("a foveal crop is measured without dense grids")
 
     @property
     def sift_key(self) -> tuple:
@@ -325,12 +340,31 @@ IDEAS: dict[str, tuple[Idea, tuple[str, ...]]] = {
     "fovea 0.3 + local contrast equalised (CLAHE clip 4, 4×4 tiles)": (Idea(fovea=0.3, clahe=4.0), SETS),
     "fovea 0.3 + the centre's histograms weigh 1.5× in VF": (Idea(fovea=0.3, centre_gain=1.5), SETS),
     "fovea 0.3 + the centre's histograms weigh 2× in VF": (Idea(fovea=0.3, centre_gain=2.0), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px beside the frame's centre, whole frame at 128 px": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=128, crop_beside=True), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px beside the frame's centre, whole frame at 192 px": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, crop_beside=True), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px, whole frame at 128 px + 3 Widrow–Hoff passes": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=128, passes=3), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px, whole frame at 128 px + octave layers 5": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=128, octave_layers=5), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px, whole frame at 128 px + residuals (VLAD)": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=128, encoding="residual"), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px (its 300 strongest keypoints), whole frame at 128 px": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=128, crop_keypoints=300), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px, whole frame at 128 px + learn mirrored + a third histogram within 0.15 + 3 passes": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=128, mirrored=True, inner_radius=0.15, passes=3), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px, whole frame at 128 px + SOM 12×12 + 3 passes": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=128, som_side=12, passes=3), SETS),
     "fovea 0.3 + centre map": (Idea(fovea=0.3, centre_som=True), SETS),
     "fovea 0.3 + test-time mirror": (Idea(fovea=0.3, test_mirror=True), SETS),
     "fovea 0.3 + learn mirrored + test-time mirror": (Idea(fovea=0.3, mirrored=True, test_mirror=True), SETS),
     "oracle + residuals": (Idea(detected=0, oracle=True, encoding="residual"), ("shaded",)),
     "oracle + residuals to the 2 nearest units + learn mirrored + a third cell within 0.15": (
         Idea(detected=0, oracle=True, encoding="residual", soft=2, mirrored=True, inner_radius=0.15), ("shaded",)),
+    "oracle + foveal crop 0.5 at 128 px, whole frame at 128 px": (
+        Idea(detected=0, oracle=True, fovea=0.3, crop=0.5, crop_size=128, work_size=128, crop_keypoints=0), ("shaded",)),
+    "oracle + fovea 0.3": (Idea(detected=0, oracle=True, fovea=0.3), ("shaded",)),
     "oracle: keypoints on the object only": (Idea(detected=0, oracle=True), ("shaded",)),
     "oracle + SOM 16×16": (Idea(detected=0, oracle=True, som_side=16), ("shaded",)),
     "oracle + dense grid 8×8, 8 and 16 px": (Idea(detected=0, oracle=True, dense=8, dense_scales=2), ("shaded",)),
@@ -400,7 +434,7 @@ def centre_crop_features(image: np.ndarray, idea: Idea) -> tuple[np.ndarray, np.
                                       idea.edge_threshold, idea.sigma).detectAndCompute(square, None)
     if described is None or not found:
         return np.zeros((0, 128), np.float32), np.zeros((0, 2))
-    order = np.argsort([-k.response for k in found], kind="stable")[: idea.crop_keypoints]
+    order = np.argsort([-k.response for k in found], kind="stable")[: idea.crop_keypoints or None]  # 0: all
     inside = np.array([found[i].pt for i in order]).reshape(-1, 2) / idea.crop_size
     return normalise_descriptors(described[order], root_sift=True), 0.5 + (inside - 0.5) * idea.crop
 
@@ -508,6 +542,8 @@ def cell_weights(seen: Seen, idea: Idea) -> tuple[np.ndarray, ...]:
         whole = whole * (squared >= SOM.centre_radius**2)
     weights: tuple[np.ndarray, ...] = ((whole * votes * ~on_grid, centre * votes * ~on_grid, votes * on_grid)
                                        if idea.dense_cell else (whole * outer, centre * inner))
+    if idea.crop_beside:
+        weights = (whole * outer, centre * outer, centre * inner)
     if idea.whole_only:
         weights = weights[:1]
     if idea.inner_radius:
@@ -743,8 +779,9 @@ def on_object(found: Keypoints, mask: np.ndarray) -> Keypoints:
         x, y = np.clip((positions * frame).astype(int), 0, frame - 1).reshape(-1, 2).T
         return grown[y, x]
 
-    detected, grid = inside(found["pos"]), inside(found["grid_pos"])
-    return {key: value[grid if key.startswith("grid") else detected] for key, value in found.items()}
+    kept = {"grid": inside(found["grid_pos"]), "crop": inside(found.get("crop_pos", np.zeros((0, 2)))),
+            "": inside(found["pos"])}
+    return {key: value[kept[key.partition("_")[0] if "_" in key else ""]] for key, value in found.items()}
 
 
 def saved_as_the_folder(image: Image.Image) -> np.ndarray:
@@ -831,20 +868,28 @@ def grid_cost(views: list[np.ndarray]) -> dict:
 
 
 def crop_cost(views: list[np.ndarray]) -> dict:
-    """CPU ms per view from the RGB frame to its descriptors, interleaved: the pipeline's SIFT
-    (the baseline: grey, shrunk to 192 px, foveated, ≤150 keypoints) against each foveal-crop
-    idea (the whole frame shrunk further, and the centre crop at its own size)."""
+    """CPU ms per view from the RGB frame to its descriptors and positions, interleaved: the
+    pipeline's own ``sift_features`` (the baseline: grey, shrunk to 192 px, foveated, ≤150
+    keypoints, sorted and RootSIFT-normalised) against each foveal-crop idea (the same function
+    on the smaller whole frame, then the centre crop's SIFT at its own size)."""
     current = PerceptionParams().sift
-    ideas = {name: idea for name, (idea, _) in IDEAS.items() if idea.crop}
-    detector = cv2.SIFT_create(nfeatures=current.max_keypoints, nOctaveLayers=current.octave_layers,  # type: ignore[attr-defined]
-                               contrastThreshold=current.contrast_threshold, edgeThreshold=current.edge_threshold)
+    ideas: dict[str, Idea] = {}
+    for name, (idea, _) in IDEAS.items():  # one row per distinct pair of SIFTs
+        if idea.crop and all(idea.sift_key != other.sift_key for other in ideas.values()):
+            ideas[name] = idea
 
-    def pipeline(view: np.ndarray) -> object:
-        return detector.detectAndCompute(foveated(to_gray(view, current.work_size), current.fovea), None)
+    def whole_and_crop(view: np.ndarray, idea: Idea, frame: SiftParams) -> object:
+        return sift_features(view, frame), centre_crop_features(view, idea)
 
-    steps: dict[str, Callable[[np.ndarray], object]] = {"pipeline SIFT (baseline)": pipeline}
+    steps: dict[str, Callable[[np.ndarray], object]] = {
+        "pipeline SIFT (baseline)": functools.partial(sift_features, params=current)}
     for name, idea in ideas.items():
-        steps[name] = functools.partial(keypoints, idea=idea)
+        if idea.clahe or idea.sigma != 1.6:
+            continue  # not something sift_features can do
+        frame = dataclasses.replace(current, work_size=idea.work_size, max_keypoints=idea.detected,
+                                    octave_layers=idea.octave_layers, contrast_threshold=idea.contrast_threshold,
+                                    edge_threshold=idea.edge_threshold, fovea=idea.fovea)
+        steps[name] = functools.partial(whole_and_crop, idea=idea, frame=frame)
         steps[f"{name}: the crop alone"] = functools.partial(centre_crop_features, idea=idea)
     cpu: dict[str, list[float]] = {name: [] for name in steps}
     for view in views:
