@@ -155,6 +155,9 @@ class Idea:
     pixels; the centre histograms count the crop's keypoints, the whole frame's the frame's."""
     crop_size: int = 154
     crop_keypoints: int = SIFT.max_keypoints
+    crop_contrast: float = 0.0
+    """Above 0: the crop's own SIFT contrast threshold (else ``contrast_threshold``): at the
+    original resolution JPEG blocks and shot noise are larger in pixels and can pass as keypoints."""
     """Keypoints SIFT keeps in the crop (by response); 0: all (for the oracle rows)."""
     crop_beside: bool = False
     """The crop's centre histogram comes after the frame's own two (whole frame, centre) instead
@@ -191,7 +194,7 @@ class Idea:
         return (self.work_size, self.octave_layers, self.edge_threshold, self.contrast_threshold, self.sigma,
                 self.detected, self.fovea,
                 self.dense, self.dense_span, self.dense_size, self.dense_scales, self.dense_alone,
-                self.crop, self.crop_size, self.crop_keypoints, self.clahe, self.clahe_tiles)
+                self.crop, self.crop_size, self.crop_keypoints, self.crop_contrast, self.clahe, self.clahe_tiles)
 
 
 IDEAS: dict[str, tuple[Idea, tuple[str, ...]]] = {
@@ -356,6 +359,14 @@ IDEAS: dict[str, tuple[Idea, tuple[str, ...]]] = {
         Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=128, mirrored=True, inner_radius=0.15, passes=3), SETS),
     "fovea 0.3 + foveal crop 0.5 at 128 px, whole frame at 128 px + SOM 12×12 + 3 passes": (
         Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=128, som_side=12, passes=3), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px (contrast threshold 0.04), whole frame at 128 px": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=128, crop_contrast=0.04), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px, whole frame at 144 px": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=144), SETS),
+    "fovea 0.3 + foveal crop 0.45 at 115 px, whole frame at 128 px": (
+        Idea(fovea=0.3, crop=0.45, crop_size=115, work_size=128), SETS),
+    "fovea 0.3 + foveal crop 0.5 at 128 px, whole frame at 128 px + SOM 12×12": (
+        Idea(fovea=0.3, crop=0.5, crop_size=128, work_size=128, som_side=12), SETS),
     "fovea 0.3 + centre map": (Idea(fovea=0.3, centre_som=True), SETS),
     "fovea 0.3 + test-time mirror": (Idea(fovea=0.3, test_mirror=True), SETS),
     "fovea 0.3 + learn mirrored + test-time mirror": (Idea(fovea=0.3, mirrored=True, test_mirror=True), SETS),
@@ -430,7 +441,7 @@ def centre_crop_features(image: np.ndarray, idea: Idea) -> tuple[np.ndarray, np.
     """RootSIFT descriptors of the centre crop, strongest first, and their positions as fractions
     of the whole frame (the crop is centred, so mirror images and the centre disc still apply)."""
     square = centre_crop(image, idea)
-    found, described = _crop_detector(idea.crop_keypoints, idea.octave_layers, idea.contrast_threshold,
+    found, described = _crop_detector(idea.crop_keypoints, idea.octave_layers, idea.crop_contrast or idea.contrast_threshold,
                                       idea.edge_threshold, idea.sigma).detectAndCompute(square, None)
     if described is None or not found:
         return np.zeros((0, 128), np.float32), np.zeros((0, 2))
