@@ -326,3 +326,28 @@ def wait_for_page(url: str, process: subprocess.Popen, timeout: float = 150.0) -
         except httpx.HTTPError:
             time.sleep(0.2)
     raise AssertionError(f"{url} did not answer in {timeout} s")
+
+
+def probed_programme_toml(slug: str = "prog", max_iterations: int = 5) -> str:
+    """A two-session programme whose second session opens with two retention probes; no questionnaire."""
+    return f"""
+slug = "{slug}"
+title = "Programme with retention probes"
+seed = 3
+
+[end]
+rule = "max_iterations"
+max_iterations = {max_iterations}
+min_iterations = 1
+
+[questionnaires]
+sam = false
+likert = false
+comments = false
+
+[programme]
+sessions = 2
+every_days = 2
+window_days = 1
+retention_trials = 2
+"""

@@ -12,7 +12,17 @@ from babblelab.bodies.retarget import load_retargeting
 from babblelab.bodies.trajectory import TRACKING_TOLERANCE_DEG, Trajectory, tracking_rms_deg
 from babblelab.session import Session
 from babblelab.study import parse_study
-from server_helpers import app_client, bearer, create_study, join, right_object, stored_events, study_toml, wrong_object
+from server_helpers import (
+    app_client,
+    bearer,
+    create_study,
+    join,
+    probed_programme_toml,
+    right_object,
+    stored_events,
+    study_toml,
+    wrong_object,
+)
 
 pytestmark = pytest.mark.timing  # measures motion or time: runs alone, after the parallel part
 
@@ -252,27 +262,7 @@ def test_serve_body_overrules_the_study_body_table(tmp_path):
     assert "does not answer" in own[0]["detail"]
 
 
-PROBED_TOML = """
-slug = "probed"
-title = "Programme with retention probes, on the robot"
-seed = 3
-
-[end]
-rule = "max_iterations"
-max_iterations = 2
-min_iterations = 1
-
-[questionnaires]
-sam = false
-likert = false
-comments = false
-
-[programme]
-sessions = 2
-every_days = 2
-window_days = 1
-retention_trials = 2
-"""
+PROBED_TOML = probed_programme_toml("probed", max_iterations=2)
 
 
 def _join_probed(client, code: str) -> tuple[dict, dict]:

@@ -17,30 +17,12 @@ from server_helpers import (  # noqa: F401  (db_url is a fixture)
     create_study,
     days_pass,
     db_url,
+    probed_programme_toml,
     right_object,
     stored_events,
 )
 
-PROBED_TOML = """
-slug = "prog"
-title = "Programme with retention probes"
-seed = 3
-
-[end]
-rule = "max_iterations"
-max_iterations = 5
-
-[questionnaires]
-sam = false
-likert = false
-comments = false
-
-[programme]
-sessions = 2
-every_days = 2
-window_days = 1
-retention_trials = 2
-"""
+PROBED_TOML = probed_programme_toml()
 STUDY = parse_study(PROBED_TOML)
 
 
