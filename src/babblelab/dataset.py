@@ -143,8 +143,8 @@ def pilot_metadata(name: str) -> dict[str, Any]:
 
 def readme(name: str, description: str, slug: str, counts: dict[str, Any], simulated: bool,
            has_materials: bool, dataset: Any = None) -> str:
-    tables = "\n".join(f"- `data/{table_name(slug, kind)}`: {counts.get(kind, 0)} rows; {_ABOUT[kind]}"
-                       for kind in (*TABLES, *(("probes",) if counts.get("probes") else ())))
+    tables = "\n".join(table_line(slug, kind, counts)
+                       for kind in (*TABLES, *(kind for kind in OPTIONAL_TABLES if kind in counts)))
     lines = [f"# {name}", "", description, ""]
     if simulated:
         lines += ["**SIMULATED data**: model caregivers, not people, gave the objects (column `simulated`).", ""]
@@ -169,8 +169,17 @@ def readme(name: str, description: str, slug: str, counts: dict[str, Any], simul
     return "\n".join(lines) + "\n"
 
 
+def table_line(slug: str, kind: str, counts: dict[str, Any]) -> str:
+    """The README's line for table ``kind``: its file, its rows, what a row is."""
+    return f"- `data/{table_name(slug, kind)}`: {counts.get(kind, 0)} rows; {_ABOUT[kind]}"
+
+
+OPTIONAL_TABLES = ("probes", "adherence")  # a programme's, listed when the export wrote them
 _ABOUT = {"trials": "one row per trial (need, word, object, reward, feedback shown, times).",
           "sessions": "one row per session (condition, outcome measures, convergence; censored sessions kept).",
           "questionnaires": "one row per answered questionnaire (SAM, Likert, Godspeed, comments).",
           "probes": "one row per retention probe of a programme's later sessions (trials without feedback, "
-                    "apart from the training trials; correct: the object satisfied the probed need)."}
+                    "apart from the training trials; correct: the object satisfied the probed need).",
+          "adherence": "one row per participant of a training programme: sessions planned, done (of which done "
+                       "late), missed and pending on the day the table was written (a simulation's: the day after "
+                       "its last window closed), and adherence, done / (done + missed)."}

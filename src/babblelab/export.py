@@ -384,25 +384,11 @@ def write_dataset_files(out: Path, slug: str, columns: dict[str, tuple[str, ...]
     spec = study.dataset if study is not None else None
     variables = [dataset.variable(c, DESCRIPTIONS[c], study) for c in dict.fromkeys(chain(*columns.values()))]
     document = dataset.description_document(name, text, simulated, variables, spec)
-    extras = _extra_table_lines(slug, counts)
-    if extras:  # the tables beside the usual ones (a programme's adherence), named where a reader looks first
-        document["description"] += " Also: " + " ".join(line.removeprefix("- ") for line in extras)
+    if "adherence" in counts:  # a programme's table beside the usual ones, named where a reader looks first
+        document["description"] += " Also: " + dataset.table_line(slug, "adherence", counts).removeprefix("- ")
     _write_json(out / "dataset_description.json", document)
-    readme = dataset.readme(name, text, slug, counts, simulated, bool(materials), spec)
-    events_line = f"- `data/{dataset.EVENTS_FILE}`:"
-    (out / "README.md").write_text(readme.replace(events_line, "".join(f"{line}\n" for line in extras) + events_line, 1),
+    (out / "README.md").write_text(dataset.readme(name, text, slug, counts, simulated, bool(materials), spec),
                                    encoding="utf-8")
-
-
-# Tables an export may carry beside trials, sessions, questionnaires and probes (``extra_tables``).
-EXTRA_TABLES = {"adherence": "one row per participant of a training programme: sessions planned, done (of which "
-                             "done late), missed and pending on the day the table was written (a simulation's: the "
-                             "day after its last window closed), and adherence, done / (done + missed)."}
-
-
-def _extra_table_lines(slug: str, counts: dict) -> list[str]:
-    return [f"- `data/{dataset.table_name(slug, kind)}`: {counts[kind]} rows; {about}"
-            for kind, about in EXTRA_TABLES.items() if kind in counts]
 
 
 ALL_COLUMNS = TRIAL_COLUMNS + SESSION_COLUMNS + QUESTIONNAIRE_COLUMNS + PROBE_COLUMNS
