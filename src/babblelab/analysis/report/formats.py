@@ -8,10 +8,11 @@ MISSING = "—"
 
 
 def fmt(value: float | None, digits: int = 2, missing: str = MISSING) -> str:
-    """A number with ``digits`` decimals; ``missing`` for None or NaN (a test that could not run)."""
+    """A number with ``digits`` decimals; ``missing`` for None or NaN (a test that could not run).
+    A value that rounds to zero is written 0.00, never −0.00: a reader takes the sign for a direction."""
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return missing
-    return f"{value:.{digits}f}"
+    return f"{value:z.{digits}f}"
 
 
 def p_text(value: float | None) -> str:
