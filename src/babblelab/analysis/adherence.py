@@ -28,7 +28,6 @@ from babblelab.errors import UserError
 COUNTS = ("planned", "done", "done_late", "missed", "pending")
 NOT_DONE = ("running", "abandoned")  # end_reason of a session that did not finish its trials
 NO_SESSION = "(no session yet)"  # the condition of an invited participant who never came
-_Z95 = 1.959963984540054
 
 
 @dataclass(frozen=True)
@@ -148,10 +147,11 @@ def clustered_wilson(done: np.ndarray, decided: np.ndarray) -> tuple[float, floa
         # The ratio's linearised variance sum((done - p * decided)^2) / n^2 over the binomial p(1 - p) / n:
         # exactly 1 when each participant has one session, above it when participants differ.
         deff = max(1.0, float(((done - p * decided) ** 2).sum()) / (n * p * (1 - p)))
+    from statsmodels.stats.proportion import proportion_confint
+
     n_eff = n / deff
-    centre = (p + _Z95 ** 2 / (2 * n_eff)) / (1 + _Z95 ** 2 / n_eff)
-    half = _Z95 * math.sqrt(p * (1 - p) / n_eff + _Z95 ** 2 / (4 * n_eff ** 2)) / (1 + _Z95 ** 2 / n_eff)
-    return max(0.0, centre - half), min(1.0, centre + half), deff
+    low, high = proportion_confint(p * n_eff, n_eff, alpha=0.05, method="wilson")
+    return max(0.0, float(low)), min(1.0, float(high)), deff
 
 
 def summarise(rows: pd.DataFrame) -> dict:
