@@ -100,8 +100,9 @@ def session_days(programme, seed: int, participants, attendance: Attendance) -> 
 def retained_over(forgetting: Forgetting, gaps: np.ndarray, attending: np.ndarray) -> float | np.ndarray:
     """What each participant keeps coming to a session ``gaps`` days after their last one (1 for one who
     does not come: they forget at their next session, over the whole gap); one float when all keep the same."""
-    values = {int(gap): forgetting.retained(int(gap)) for gap in np.unique(gaps[attending])}
-    kept = np.array([values[int(gap)] if came else 1.0 for gap, came in zip(gaps, attending)])
+    kept = np.ones(len(gaps))
+    for gap in np.unique(gaps[attending]):  # a few distinct gaps: one share each
+        kept[attending & (gaps == gap)] = forgetting.retained(int(gap))
     return float(kept[0]) if len(kept) and (kept == kept[0]).all() else kept
 
 

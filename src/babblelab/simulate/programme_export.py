@@ -113,7 +113,7 @@ def mar_curves(report: dict) -> dict[str, dict]:
             label = f"{condition}, session {row['session']}"
             if total > MOST_CURVES:
                 label += f" of {len(rows)} (first and last shown)"
-            curves[label] = {**row["mar_by_iteration"], "label": label}
+            curves[label] = row["mar_by_iteration"]
     return curves
 
 
