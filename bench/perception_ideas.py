@@ -868,11 +868,17 @@ def grid_cost(views: list[np.ndarray]) -> dict:
     steps: dict[str, Callable[[np.ndarray], object]] = {"pipeline SIFT": lambda g: detector.detectAndCompute(g, None)}
     for name, idea in grids.items():
         steps[name] = functools.partial(grid_descriptors, idea=idea)
+    return interleaved_cpu_ms(steps, gray)
+
+
+def interleaved_cpu_ms(steps: dict[str, Callable], inputs: Sequence) -> dict:
+    """Median and p95 CPU ms of each step per input, the steps taken in turn on each input, so a
+    change in the machine's speed touches them all alike."""
     cpu: dict[str, list[float]] = {name: [] for name in steps}
-    for frame in gray:
+    for item in inputs:
         for name, step in steps.items():
             start = time.thread_time()
-            step(frame)
+            step(item)
             cpu[name].append((time.thread_time() - start) * 1000)
     return {name: {"median": round(float(np.median(ms)), 3), "p95": round(float(np.percentile(ms, 95)), 3)}
             for name, ms in cpu.items()}
@@ -902,14 +908,7 @@ def crop_cost(views: list[np.ndarray]) -> dict:
                                     edge_threshold=idea.edge_threshold, fovea=idea.fovea)
         steps[name] = functools.partial(whole_and_crop, idea=idea, frame=frame)
         steps[f"{name}: the crop alone"] = functools.partial(centre_crop_features, idea=idea)
-    cpu: dict[str, list[float]] = {name: [] for name in steps}
-    for view in views:
-        for name, step in steps.items():
-            start = time.thread_time()
-            step(view)
-            cpu[name].append((time.thread_time() - start) * 1000)
-    return {name: {"median": round(float(np.median(ms)), 3), "p95": round(float(np.percentile(ms, 95)), 3)}
-            for name, ms in cpu.items()}
+    return interleaved_cpu_ms(steps, views)
 
 
 def encoding_cost(views: list[np.ndarray]) -> dict:
@@ -920,20 +919,20 @@ def encoding_cost(views: list[np.ndarray]) -> dict:
     encodings = {"histograms (defaults)": Idea(fovea=0.3)}
     encodings.update({name: idea for name, (idea, _) in IDEAS.items()
                       if idea.encoding != "histogram" and not idea.oracle and not idea.mirrored})
-    steps = {}
+    steps, features = {}, {}
     for name, idea in encodings.items():
         development = bench.development(0, idea)
         seen = [chosen(found, idea) for found in bench.described("timed", views, idea)]
-        steps[name] = (idea, development, seen, np.zeros((len(development[1]) + 1, 3)))
-    cpu: dict[str, list[float]] = {name: [] for name in steps}
-    for i in range(len(views)):
-        for name, (idea, development, seen, w) in steps.items():
-            start = time.thread_time()
-            vf = view_features(development[0], seen[i], idea, development)
-            widrow_hoff(w, vf, np.eye(3)[0], LEARNING_RATE)
-            cpu[name].append((time.thread_time() - start) * 1000)
-    return {name: {"median": round(float(np.median(ms)), 3), "p95": round(float(np.percentile(ms, 95)), 3),
-                   "features": len(steps[name][1][1]) + 1} for name, ms in cpu.items()}
+        features[name] = len(development[1]) + 1
+        steps[name] = functools.partial(_encode_and_learn, idea, development, seen, np.zeros((features[name], 3)))
+    timed = interleaved_cpu_ms(steps, list(range(len(views))))
+    return {name: {**cells, "features": features[name]} for name, cells in timed.items()}
+
+
+def _encode_and_learn(idea: Idea, development, seen: list, weights: np.ndarray, i: int) -> None:
+    """View ``i``'s VF and one Widrow–Hoff step on it: what an encoding costs per view."""
+    vf = view_features(development[0], seen[i], idea, development)
+    widrow_hoff(weights, vf, np.eye(3)[0], LEARNING_RATE)
 
 
 def grid_descriptors(gray: np.ndarray, idea: Idea) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
