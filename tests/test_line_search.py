@@ -317,3 +317,39 @@ def test_a_function_that_changes_its_argument_gets_the_same_search() -> None:
     size, evaluations, *_ = line_search(barrier, barrier_gradient, x, -gradient, gradient, value, amax=1e100)
     # Moré–Thuente makes 1 evaluation, the zoom asks for 3 of which 1 is remembered: SciPy's zoom alone asks for 3
     assert clean.size == size and clean.evaluations == evaluations
+
+
+@pytest.mark.parametrize("problem", WHOLE_RUNS)
+def test_the_callback_sees_scipys_iterates_in_both_of_its_conventions(problem) -> None:
+    f, g, x0 = PROBLEMS[problem]
+    theirs: list[tuple[np.ndarray, float]] = []
+    ours: list[tuple[np.ndarray, float]] = []
+    by_x: list[np.ndarray] = []
+    minimize(f, x0, jac=g, method="BFGS",
+             callback=lambda intermediate_result: theirs.append((intermediate_result.x, intermediate_result.fun)))
+    minimize(f, x0, jac=g, method=bfgs,
+             callback=lambda intermediate_result: ours.append((intermediate_result.x, intermediate_result.fun)))
+    minimize(f, x0, jac=g, method=bfgs, callback=by_x.append)
+    assert len(ours) == len(theirs) == len(by_x) > 1
+    for (our_x, our_value), (their_x, their_value), x in zip(ours, theirs, by_x):
+        assert np.max(np.abs(our_x - their_x)) < 1e-8 and abs(our_value - their_value) < 1e-8  # rounding, as above
+        assert np.array_equal(x, our_x)
+
+
+def test_a_callback_that_raises_stop_iteration_stops_the_search_as_scipys_does() -> None:
+    f, g, x0 = PROBLEMS[WHOLE_RUNS[0]]
+
+    def third(intermediate_result) -> None:
+        seen.append(intermediate_result.x)
+        if len(seen) == 3:
+            raise StopIteration
+
+    results = []
+    for method in ("BFGS", bfgs):
+        seen: list[np.ndarray] = []
+        results.append(minimize(f, x0, jac=g, method=method, callback=third))
+        assert len(seen) == 3
+    theirs, ours = results
+    assert (ours.status, ours.success, ours.nit) == (theirs.status, theirs.success, theirs.nit) == (99, False, 3)
+    assert ours.message == theirs.message
+    assert np.max(np.abs(ours.x - theirs.x)) < 1e-8

@@ -12,6 +12,7 @@ SciPy offers it only under private names. Pass :func:`bfgs` as ``method`` to
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 
 import numpy as np
@@ -29,7 +30,9 @@ def bfgs(fun: Callable, x0, args=(), jac: Callable | None = None, callback=None,
          maxiter: int | None = None, c1: float = 1e-4, c2: float = 0.9, **_unused) -> OptimizeResult:
     """Minimise ``fun`` from ``x0`` with its gradient ``jac``; stops when the largest gradient
     component is at most ``gtol`` (SciPy's BFGS default rule). The result counts the evaluations
-    of f and ∇f (``nfev``, ``njev``), as SciPy's does."""
+    of f and ∇f (``nfev``, ``njev``), as SciPy's does. ``callback`` is called after every
+    iteration as SciPy calls it: with ``intermediate_result`` (x and fun) when that is its one
+    parameter, else with x; raising StopIteration stops the search (status 99)."""
     if jac is None:
         raise ValueError("this BFGS needs the gradient (jac)")
     calls = [0, 0]
@@ -46,6 +49,7 @@ def bfgs(fun: Callable, x0, args=(), jac: Callable | None = None, callback=None,
     limit = 200 * len(x) if maxiter is None else maxiter
     value, gradient = value_of(x), gradient_of(x)
     inverse_hessian = np.eye(len(x))
+    report = _reporter(callback)
     previous_value = value + np.linalg.norm(gradient) / 2  # so the first step has length about 1
     iterations, status = 0, 0
     while np.max(np.abs(gradient)) > gtol and iterations < limit:
@@ -62,6 +66,9 @@ def bfgs(fun: Callable, x0, args=(), jac: Callable | None = None, callback=None,
         new_gradient = gradient_of(x) if found.gradient is None else found.gradient
         change, gradient = new_gradient - gradient, new_gradient
         iterations += 1
+        if report is not None and not report(x, value):
+            status = 99
+            break
         if np.max(np.abs(gradient)) <= gtol:
             break
         if not moved.any():  # a zero step: nothing left to learn from
@@ -83,6 +90,28 @@ def _update_inverse_hessian(inverse_hessian: np.ndarray, moved: np.ndarray, chan
     inverse_hessian -= np.outer(rho * projected, moved)
 
 
+def _reporter(callback: Callable | None) -> Callable[[np.ndarray, float], bool] | None:
+    """The callback in SciPy's two conventions, as a function that says whether to go on."""
+    if callback is None:
+        return None
+    try:
+        wants_result = list(inspect.signature(callback).parameters) == ["intermediate_result"]
+    except (TypeError, ValueError):  # a builtin without a signature takes x
+        wants_result = False
+
+    def report(x: np.ndarray, value: float) -> bool:
+        try:
+            if wants_result:
+                callback(intermediate_result=OptimizeResult(x=x.copy(), fun=value))
+            else:
+                callback(x.copy())
+        except StopIteration:
+            return False
+        return True
+
+    return report
+
+
 def _result(x, value, gradient, iterations: int, limit: int, status: int, calls: list[int]) -> OptimizeResult:
     if status == 0 and iterations >= limit:
         status = 1
@@ -90,7 +119,7 @@ def _result(x, value, gradient, iterations: int, limit: int, status: int, calls:
         status = 3
     message = {0: "Optimization terminated successfully.", 1: "Maximum number of iterations has been exceeded.",
                2: "Desired error not necessarily achieved due to precision loss.",
-               3: "NaN result encountered."}[status]
+               3: "NaN result encountered.", 99: "`callback` raised `StopIteration`."}[status]
     return OptimizeResult(x=x, fun=value, jac=gradient, nit=iterations, nfev=calls[0], njev=calls[1], status=status,
                           success=status == 0, message=message)
 
