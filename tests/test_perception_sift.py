@@ -1,6 +1,9 @@
 """The SiftPerceiver as the engine calls it: real renders, real SIFT, the real default study."""
 
+import re
+
 import numpy as np
+import pytest
 
 from babblelab.images.render import rendered_view
 from babblelab.mind.perception.features import sift_descriptors
@@ -132,6 +135,37 @@ def test_spatial_layout_and_development_are_checked_parameters():
         PerceptionParams.from_mapping({"som.habituation_rate": 2.0})
 
 
+def _range_cases():
+    from babblelab.mind.perception.features import SIFT_RANGES
+    from babblelab.mind.perception.sift import PERCEPTION_RANGES
+    from babblelab.mind.perception.som import SOM_RANGES
+
+    for prefix, ranges in (("sift.", SIFT_RANGES), ("som.", SOM_RANGES), ("", PERCEPTION_RANGES)):
+        for name, allowed in ranges.items():
+            yield f"{prefix}{name}", allowed
+
+
+@pytest.mark.parametrize(("key", "allowed"), list(_range_cases()), ids=[key for key, _ in _range_cases()])
+def test_every_perception_parameter_out_of_its_range_is_refused_by_name(key, allowed):
+    """Each end of each range: the last value inside is taken, the first outside (and NaN for a
+    real number) is a ParameterError naming the key, before any image is seen."""
+    from babblelab.mind.perception.sift import ParameterError, PerceptionParams
+
+    default = PerceptionParams()
+    group, _, name = key.rpartition(".")
+    whole = type(getattr(getattr(default, group) if group else default, name)) is int
+    step = 1 if whole else 1e-9 * max(1.0, abs(allowed.high))
+    inside = [allowed.high] + ([] if allowed.low_open else [allowed.low])
+    outside = [allowed.high + step, allowed.low if allowed.low_open else allowed.low - step]
+    if not whole:
+        outside.append(float("nan"))
+    for value in inside:
+        PerceptionParams.from_mapping({key: int(value) if whole else float(value)})
+    for value in outside:
+        with pytest.raises(ParameterError, match=rf"perception parameter {re.escape(key)} must be .* got "):
+            PerceptionParams.from_mapping({key: int(value) if whole else float(value)})
+
+
 def test_habituation_moves_the_habitual_histogram_and_replays_identically():
     from babblelab.mind.perception.sift import PerceptionParams
 
@@ -207,7 +241,7 @@ def test_the_fovea_is_a_checked_parameter():
     from babblelab.mind.perception.sift import ParameterError, PerceptionParams
 
     assert PerceptionParams.from_mapping({"sift.fovea": 0}).sift.fovea == 0.0  # off: the frame as it is
-    with pytest.raises(ParameterError, match=r"sift\.fovea must be between 0 \(off\) and 10"):
+    with pytest.raises(ParameterError, match=r"sift\.fovea must be between 0 and 10, got -0.1"):
         PerceptionParams.from_mapping({"sift.fovea": -0.1})
 
 

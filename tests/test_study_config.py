@@ -75,6 +75,10 @@ def test_heikkinen_crosses_dot_with_policy():
     ('[body]\nname = "reachy-mini"\naddress = 8000', "body.address: Input should be a valid string"),
     ('[body]\nview = "nao"', "body.view: Input should be 'reachy' or 'reachy-mini' (got 'nao')"),
     ('[body]\nrobot = "reachy-mini"', "body.robot: unknown key"),
+    ('[perception]\nkind = "sift"\n[perception.params]\n"sift.octave_layers" = 0',
+     "perception: perception parameter sift.octave_layers must be between 1 and 10, got 0"),
+    ('[perception.params]\nlearning_rate = nan', "perception: perception parameter learning_rate must be above 0"),
+    ('[perception.params]\n"som.rows" = 2.5', "perception: perception parameter 'som.rows' must be int, got 2.5"),
 ])
 def test_bad_study_names_the_field(text, fragment):
     with pytest.raises(StudyError) as caught:

@@ -227,3 +227,14 @@ def test_the_default_study_keeps_the_text_and_fingerprint_of_0_1_0():
     assert study.instructions() == _INSTRUCTIONS_0_1_0
     assert study.fingerprint() == parse_study('[texts]\ninstructions = """' + _INSTRUCTIONS_0_1_0 + '"""\n').fingerprint()
     assert study.fingerprint() != parse_study('[dataset]\nauthor = ["A. Person"]\n').fingerprint()
+
+
+def test_a_perception_parameter_out_of_range_is_found_when_the_file_is_checked(tmp_path, capsys):
+    """Not when a session first looks at an image: there, som.rows = 0 was an internal error."""
+    study = tmp_path / "bad.toml"
+    study.write_text((STUDIES / "heikkinen-2024.toml").read_text(encoding="utf-8")
+                     + '\n[perception]\nkind = "sift"\n[perception.params]\n"som.rows" = 0\n', encoding="utf-8")
+    assert main(["study", "validate", str(study)]) == 1
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].endswith(": perception: perception parameter som.rows must be between 1 and 64, got 0")
+    assert out[-1] == f"{study}: 1 error, 0 warnings"

@@ -84,11 +84,15 @@ def validate_study(args: argparse.Namespace) -> int:
         print(f"warning: {problem.describe(report.source)}")
     if report.ok:
         study = report.study
-        print(f"{report.source}: ok: study {study.slug!r}, {len(study.conditions)} conditions, "
-              f"{len(study.objects)} objects, {len(report.warnings)} warnings")
+        print(f"{report.source}: ok: study {study.slug!r}, {_count(study.conditions, 'condition')}, "
+              f"{_count(study.objects, 'object')}, {_count(report.warnings, 'warning')}")
     else:
-        print(f"{report.source}: {len(report.errors)} errors, {len(report.warnings)} warnings")
+        print(f"{report.source}: {_count(report.errors, 'error')}, {_count(report.warnings, 'warning')}")
     return 0 if report.ok else 1
+
+
+def _count(items, noun: str) -> str:
+    return f"{len(items)} {noun}{'' if len(items) == 1 else 's'}"
 
 
 def print_schema(_args: argparse.Namespace) -> int:

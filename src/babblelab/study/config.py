@@ -202,6 +202,16 @@ class PerceptionSpec(_Strict):
     params: dict[str, float | int | str | bool] = Field(
         default_factory=dict, description="Parameters of the perceiver (see docs/perception.md).")
 
+    @model_validator(mode="after")
+    def _check_params(self):
+        """An unknown name, a wrong type or a value out of range is the study file's error, found
+        when it is read rather than when a session first looks at an image."""
+        if self.params:
+            from babblelab.mind.perception.sift import PerceptionParams  # OpenCV loads only for such a study
+
+            PerceptionParams.from_mapping(self.params)
+        return self
+
 
 # Shorthands kept from before the catalogues: each rewords one key in the study's language.
 _TEXT_SHORTHANDS = {"consent": "consent.text", "instructions": "instructions.text", "debrief": "debrief.text"}

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from babblelab.mind.perception.ranges import Range, check_ranges
+
 DESCRIPTOR_SIZE = 128
 
 
@@ -35,8 +37,17 @@ class SiftParams:
     keypoints, so fewer of the strongest 150 are the room's. 0: the whole frame as it is."""
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.fovea <= 10.0:
-            raise ValueError(f"sift.fovea must be between 0 (off) and 10, got {self.fovea!r}")
+        check_ranges(self, "sift.", SIFT_RANGES)
+
+
+SIFT_RANGES = {
+    "max_keypoints": Range(1, 10_000),
+    "work_size": Range(16, 4096),
+    "contrast_threshold": Range(0, 1),
+    "edge_threshold": Range(0, 1000, low_open=True),
+    "octave_layers": Range(1, 10),
+    "fovea": Range(0, 10),  # 0: off
+}
 
 
 _per_thread = threading.local()

@@ -24,6 +24,7 @@ from babblelab.errors import UserError
 from babblelab.images.render import OBJECT_IDS, cluttered_view, generic_view, rendered_view
 from babblelab.mind.perception.features import SiftParams, colour_histogram, mirrored, sift_features
 from babblelab.mind.perception.perceptron import initial_weights, internal_state_prediction, widrow_hoff
+from babblelab.mind.perception.ranges import Range, check_ranges
 from babblelab.mind.perception.som import (
     SomParams,
     adapt_online,
@@ -74,6 +75,9 @@ class PerceptionParams:
     Widrow–Hoff step on the view's mirror image (its descriptors permuted, no second SIFT), as
     if the object had been shown turned the other way."""
 
+    def __post_init__(self) -> None:
+        check_ranges(self, "", PERCEPTION_RANGES)
+
     @property
     def feature_count(self) -> int:
         """Length of VF: the codebook histogram, the colour histogram if any, the bias."""
@@ -101,7 +105,15 @@ class PerceptionParams:
         try:
             return cls(sift=SiftParams(**nested["sift"]), som=SomParams(**nested["som"]), **top)
         except ValueError as error:  # a value out of its range, named by the parameter's own check
-            raise ParameterError(f"perception parameter: {error}") from None
+            raise ParameterError(f"perception parameter {error}") from None
+
+
+PERCEPTION_RANGES = {
+    # |VF|² ≈ 1.09, so ε above 1 overshoots the view just seen, and beyond ≈ 1.8 Widrow–Hoff diverges
+    "learning_rate": Range(0, 1, low_open=True),
+    "weight_init_scale": Range(0, 1),
+    "colour_bins": Range(0, 64),  # 0: off
+}
 
 
 def derive_seed(*parts: int) -> int:

@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from babblelab.mind.perception.ranges import Range, check_ranges
+
 
 @dataclass(frozen=True)
 class SomParams:
@@ -69,8 +71,7 @@ class SomParams:
             raise ValueError(f"som.layout must be one of {', '.join(LAYOUT_CELLS)}, got {self.layout!r}")
         if self.development not in ("rendered", "varied"):
             raise ValueError(f"som.development must be rendered or varied, got {self.development!r}")
-        if not 0.0 <= self.habituation_rate <= 1.0:
-            raise ValueError(f"som.habituation_rate must be between 0 and 1, got {self.habituation_rate!r}")
+        check_ranges(self, "som.", SOM_RANGES)
 
     @property
     def units(self) -> int:
@@ -81,6 +82,25 @@ class SomParams:
         """Entries of the (layout's concatenated) histogram: VF has one more, the bias."""
         return self.units * LAYOUT_CELLS[self.layout]
 
+
+SOM_RANGES = {
+    "rows": Range(1, 64),
+    "cols": Range(1, 64),
+    "pretrain_views": Range(1, 10_000),
+    "pretrain_epochs": Range(1, 1000),
+    "batch_size": Range(1, 100_000),
+    "lr_start": Range(0, 1, low_open=True),
+    "lr_end": Range(0, 1, low_open=True),
+    "sigma_start": Range(0, 100, low_open=True),
+    "sigma_end": Range(0, 100, low_open=True),
+    "online_lr": Range(0, 1),
+    "online_sigma": Range(0, 100, low_open=True),
+    "online_half_life": Range(0, 1e6, low_open=True),
+    "power": Range(0, 2, low_open=True),
+    "bias": Range(0, 10),
+    "centre_radius": Range(0, 1, low_open=True),
+    "habituation_rate": Range(0, 1),
+}
 
 LAYOUT_CELLS = {"global": 1, "centre": 2, "nested": 3, "centre_only": 1, "pyramid": 5}
 
