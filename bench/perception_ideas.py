@@ -7,7 +7,8 @@ The ideas (keypoint scale, choice and density (a dense grid of SIFT descriptors)
 spatial layouts, unit weights, soft assignment, larger maps, changed development views,
 replayed Widrow–Hoff passes, encoding a view by its descriptors' residuals to their units
 (VLAD) instead of the histogram, a foveal crop described at its own resolution, a second map
-for the centre, a test-time mirror, local contrast equalisation) are not options of the pipeline: this script re-counts the codebook
+for the centre, a test-time mirror, local contrast equalisation, the shape of the object's
+outline beside the histograms) are not options of the pipeline: this script re-counts the codebook
 histogram of the real pipeline's parts (OpenCV SIFT, ``train_som``, ``best_matching_units``,
 ``adapt_online``, ``widrow_hoff``, the seeded split) with each change. Every row starts from the
 earlier defaults (``EARLIER_DEFAULTS``: today's defaults with ``sift.fovea`` 0) and says which
@@ -29,8 +30,12 @@ the descriptors to the Widrow–Hoff step, the histograms against each residual 
 ``--timing-crop`` times, per shaded validation view, the pipeline's ``sift_features`` against
 each foveal crop's two SIFTs (the smaller whole frame and the crop).
 
+``--timing-outline`` times, per shaded validation view, the pipeline's ``sift_features`` against
+GrabCut's outline and its shape, and measures how well GrabCut's outlines overlap the true ones.
+
 Usage:  nice -n 10 .venv/bin/python bench/perception_ideas.py [--only fovea ...] [--timing] [--timing-crop]
-        (all ideas: ≈25 min CPU)
+            [--timing-outline]
+        (all ideas: ≈35 min CPU)
 """
 
 from __future__ import annotations
@@ -176,6 +181,13 @@ class Idea:
     centre_gain: float = 1.0
     """The centre's histograms (every cell after the whole frame's) weigh this much more in VF
     than the whole frame's before VF is scaled to unit length."""
+    outline: str = "none"
+    """The shape of the object's outline beside VF (beyond the paper): ``grabcut`` (OpenCV's
+    GrabCut from the frame's middle, what a robot could do), ``true`` (the generator's own mask,
+    shaded validation views only: a ceiling), or ``none``."""
+    outline_weight: float = 0.5
+    """How long the outline's part of VF is beside the histograms' (each is scaled to unit length
+    first); 0: the outline alone, without the histograms."""
 
     def __post_init__(self) -> None:
         if SOM.rows != SOM.cols or SOM.layout != "centre" or not SIFT.root_sift or EARLIER_DEFAULTS.colour_bins:
@@ -188,6 +200,8 @@ class Idea:
             raise SystemExit("a centre map is measured with the plain histograms only")
         if self.crop and self.dense:
             raise SystemExit("a foveal crop is measured without dense grids")
+        if self.outline not in ("none", "grabcut", "true") or (self.outline != "none" and self.test_mirror):
+            raise SystemExit(f"unknown outline {self.outline!r}, or an outline with a test-time mirror")
 
     @property
     def sift_key(self) -> tuple:
@@ -384,6 +398,24 @@ IDEAS: dict[str, tuple[Idea, tuple[str, ...]]] = {
     "oracle + SOM 16×16 + learn mirrored + a third histogram within 0.15": (
         Idea(detected=0, oracle=True, som_side=16, mirrored=True, inner_radius=0.15), ("shaded",)),
     "oracle + 10 Widrow–Hoff passes": (Idea(detected=0, oracle=True, passes=10), ("shaded",)),
+    "fovea 0.3 + outline (GrabCut) beside the histograms": (Idea(fovea=0.3, outline="grabcut"), SETS),
+    "fovea 0.3 + outline (GrabCut) beside the histograms, weight 1": (
+        Idea(fovea=0.3, outline="grabcut", outline_weight=1.0), SETS),
+    "outline (GrabCut) alone": (Idea(fovea=0.3, outline="grabcut", outline_weight=0.0), SETS),
+    "fovea 0.3 + 75 keypoints + SOM 16×16 + octave layers 5 + learn mirrored + a third histogram within 0.15 + 3 passes + outline (GrabCut)": (
+        Idea(fovea=0.3, detected=75, kept=75, som_side=16, octave_layers=5, mirrored=True, inner_radius=0.15, passes=3,
+             outline="grabcut"), SETS),
+    "fovea 0.3 + true outline beside the histograms": (Idea(fovea=0.3, outline="true"), ("shaded",)),
+    "fovea 0.3 + true outline beside the histograms, weight 1": (
+        Idea(fovea=0.3, outline="true", outline_weight=1.0), ("shaded",)),
+    "fovea 0.3 + true outline beside the histograms, weight 2": (
+        Idea(fovea=0.3, outline="true", outline_weight=2.0), ("shaded",)),
+    "true outline alone": (Idea(fovea=0.3, outline="true", outline_weight=0.0), ("shaded",)),
+    "oracle + true outline beside the histograms, weight 1": (
+        Idea(detected=0, oracle=True, outline="true", outline_weight=1.0), ("shaded",)),
+    "oracle + SOM 16×16 + learn mirrored + a third histogram within 0.15 + true outline, weight 1": (
+        Idea(detected=0, oracle=True, som_side=16, mirrored=True, inner_radius=0.15, outline="true",
+             outline_weight=1.0), ("shaded",)),
 }
 
 
@@ -673,6 +705,8 @@ class Bench:
     def __init__(self, masks: dict[str, np.ndarray]):
         self._found: dict[tuple, list[Keypoints]] = {}
         self._developments: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._outlines: dict[tuple, np.ndarray] = {}
+        self._outline_scales: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.masks = masks
         self.checks: list[tuple[float, float]] = []
         """Per ``accuracy`` call: accuracy on the views learnt from, largest share of one guess."""
@@ -683,10 +717,31 @@ class Bench:
             self._found[key] = [keypoints(image, idea) for image in images]
         return self._found[key]
 
+    def outline_shapes(self, name: str, cls: str, images: list[np.ndarray], seed: int,
+                       idea: Idea) -> list[np.ndarray | None]:
+        """Each view's outline shape, standardised by the shapes GrabCut finds on the seed's
+        development views (what the robot has seen before it learns; the true outlines are
+        scaled the same way); None per view when the idea has no outline."""
+        if idea.outline == "none":
+            return [None] * len(images)
+        if idea.outline == "true" and name != "shaded":
+            raise SystemExit("true outlines exist for the shaded validation views only")
+        key = (name, cls, idea.outline)
+        if key not in self._outlines:
+            masks = self.masks[cls] if idea.outline == "true" else [grabcut_outline(image) for image in images]
+            self._outlines[key] = np.array([outline_shape(mask) for mask in masks])
+        if seed not in self._outline_scales:
+            development = np.array([outline_shape(grabcut_outline(view))
+                                    for view in _development_views(seed, SOM.pretrain_views, SOM.development)])
+            self._outline_scales[seed] = (development.mean(axis=0), development.std(axis=0) + 1e-9)
+        mean, spread = self._outline_scales[seed]
+        return list((self._outlines[key] - mean) / spread)
+
     def development(self, seed: int, idea: Idea) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Codebook, habitual histogram and unit weights after the robot's development (as the
         pipeline's, with the idea's keypoints)."""
-        key = (seed, dataclasses.replace(idea, passes=1, mirrored=False, oracle=False, test_mirror=False))  # what learning alone changes
+        key = (seed, dataclasses.replace(idea, passes=1, mirrored=False, oracle=False, test_mirror=False,
+                                         outline="none", outline_weight=0.5))  # what learning alone changes
         if key not in self._developments:
             views = _development_views(seed, SOM.pretrain_views, SOM.development)
             if idea.augment != "none":
@@ -707,20 +762,25 @@ class Bench:
         found = {c: self.described(f"{name} {c}", pool[c], idea) for c in classes}
         if idea.oracle:
             found = {c: [on_object(f, mask) for f, mask in zip(found[c], self.masks[c])] for c in classes}
+        shapes = {c: self.outline_shapes(name, c, pool[c], seed, idea) for c in classes}
         train, test = split_train_test({c: list(range(len(pool[c]))) for c in classes}, VIEWS_LEARNT, seed)
         som = dataclasses.replace(SOM, rows=idea.som_side, cols=idea.som_side)
-        w = initial_weights(np.random.default_rng(derive_seed(seed, _WEIGHTS, 0)), len(baseline) + 1, len(classes),
-                            EARLIER_DEFAULTS.weight_init_scale)
+        w = initial_weights(np.random.default_rng(derive_seed(seed, _WEIGHTS, 0)), feature_count(len(baseline), idea),
+                            len(classes), EARLIER_DEFAULTS.weight_init_scale)
+
+        def vf_of(seen: Seen, cls: str, i: int) -> np.ndarray:  # the codebook as it is when called
+            return outlined(view_features(codebook, seen, idea, (codebook, baseline, weights)), shapes[cls][i], idea)
+
         learnt, views_seen = [], 0
         for k in range(VIEWS_LEARNT):
             for c, cls in enumerate(classes):
-                seen = chosen(found[cls][train[cls][k]], idea)
+                i = train[cls][k]
+                seen = chosen(found[cls][i], idea)
                 if len(seen[0]):
-                    vf = view_features(codebook, seen, idea, (codebook, baseline, weights))
+                    vf = vf_of(seen, cls, i)
                     w = widrow_hoff(w, vf, np.eye(len(classes))[c], LEARNING_RATE)
-                    if idea.mirrored:
-                        mirror = (*mirrored(seen[0], seen[1]), seen[2], seen[3])
-                        mirror_vf = view_features(codebook, mirror, idea, (codebook, baseline, weights))
+                    if idea.mirrored:  # the outline's shape is (nearly) the same in a mirror
+                        mirror_vf = vf_of((*mirrored(seen[0], seen[1]), seen[2], seen[3]), cls, i)
                         w = widrow_hoff(w, mirror_vf, np.eye(len(classes))[c], LEARNING_RATE)
                         learnt.append((mirror_vf, c))
                     codebook = adapted(codebook, seen, views_seen, som, idea)
@@ -733,7 +793,7 @@ class Bench:
             seen = chosen(found[cls][i], idea)
             if not len(seen[0]):
                 return -1
-            isp = view_features(codebook, seen, idea, (codebook, baseline, weights)) @ w
+            isp = vf_of(seen, cls, i) @ w
             if idea.test_mirror:  # the view and its mirror image vote alike
                 mirror = (*mirrored(seen[0], seen[1]), seen[2], seen[3])
                 isp = (isp + view_features(codebook, mirror, idea, (codebook, baseline, weights)) @ w) / 2
@@ -746,6 +806,70 @@ class Bench:
         self.checks.append((float(np.mean([g == c for g, c in learnt_back])),
                             max(np.bincount([g + 1 for g, _ in guesses], minlength=len(classes) + 1)) / len(guesses)))
         return sum(g == c for g, c in guesses) / len(guesses)
+
+
+OUTLINE_FEATURES = 14
+
+
+def feature_count(histogram_entries: int, idea: Idea) -> int:
+    """Entries of VF (bias included): the histograms', the outline's, or both."""
+    if idea.outline == "none":
+        return histogram_entries + 1
+    return (histogram_entries if idea.outline_weight else 0) + OUTLINE_FEATURES + 1
+
+
+def outlined(vf: np.ndarray, shape: np.ndarray | None, idea: Idea) -> np.ndarray:
+    """VF with the outline's standardised shape beside the histograms, both parts scaled to unit
+    length and the whole to unit length again (so ε·‖VF‖² is what Widrow–Hoff had before); with
+    ``outline_weight`` 0 the shape alone, and the bias."""
+    if shape is None:
+        return vf
+    direction = shape / max(float(np.linalg.norm(shape)), 1e-12)
+    if not idea.outline_weight:
+        return np.r_[direction, SOM.bias]
+    joined = np.r_[vf[:-1], idea.outline_weight * direction]
+    return np.r_[joined / np.linalg.norm(joined), SOM.bias]
+
+
+def grabcut_outline(image: np.ndarray, size: int = 128) -> np.ndarray:
+    """The object's mask as GrabCut finds it on the frame shrunk to ``size``: a disc of radius
+    0.38 in the middle probably object, the rest probably room, a border of 6 % surely room; four
+    iterations; then the connected part with the most area near the middle."""
+    small = cv2.cvtColor(cv2.resize(image, (size, size), interpolation=cv2.INTER_AREA), cv2.COLOR_RGB2BGR)
+    y, x = (np.indices((size, size)) + 0.5) / size
+    mask = np.where(np.hypot(x - 0.5, y - 0.5) < 0.38, cv2.GC_PR_FGD, cv2.GC_PR_BGD).astype(np.uint8)
+    border = int(0.06 * size)
+    mask[:border], mask[-border:], mask[:, :border], mask[:, -border:] = (cv2.GC_BGD,) * 4
+    cv2.setRNGSeed(0)  # GrabCut's colour models start from OpenCV's global random state
+    cv2.grabCut(small, mask, (0, 0, size, size), np.zeros((1, 65)), np.zeros((1, 65)), 4, cv2.GC_INIT_WITH_MASK)
+    found = np.isin(mask, (cv2.GC_FGD, cv2.GC_PR_FGD)).astype(np.uint8)
+    parts, labels, stats_, _ = cv2.connectedComponentsWithStats(found)
+    if parts <= 2:
+        return found > 0
+    centres = (stats_[1:, :2] + stats_[1:, 2:4] / 2) / size
+    score = stats_[1:, cv2.CC_STAT_AREA] / (1 + 4 * np.hypot(*(centres - 0.5).T))
+    return labels == 1 + int(np.argmax(score))
+
+
+def outline_shape(mask: np.ndarray) -> np.ndarray:
+    """What the largest outline's shape says, independent of where it lies and (but for the
+    area's share) of its size: the 7 Hu moments (log-scaled), solidity, extent in its smallest
+    rectangle, circularity, that rectangle's aspect, the second moments' eccentricity, the share
+    of the frame it covers and perimeter / √area."""
+    contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        return np.zeros(OUTLINE_FEATURES)
+    contour = max(contours, key=cv2.contourArea)
+    area, perimeter = cv2.contourArea(contour) + 1e-6, cv2.arcLength(contour, True) + 1e-6
+    hull = cv2.contourArea(cv2.convexHull(contour)) + 1e-6
+    _, (width, height), _ = cv2.minAreaRect(contour)
+    moments = cv2.moments(mask.astype(np.uint8), True)
+    hu = cv2.HuMoments(moments).ravel()
+    spread = moments["mu20"] + moments["mu02"] + 1e-6
+    eccentricity = np.hypot(moments["mu20"] - moments["mu02"], 2 * moments["mu11"]) / spread
+    return np.r_[-np.sign(hu) * np.log10(np.abs(hu) + 1e-30), area / hull, area / (width * height + 1e-6),
+                 4 * np.pi * area / perimeter**2, min(width, height) / (max(width, height) + 1e-6), eccentricity,
+                 mask.mean(), perimeter / np.sqrt(area)]
 
 
 def augmented(view: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -911,6 +1035,27 @@ def crop_cost(views: list[np.ndarray]) -> dict:
     return interleaved_cpu_ms(steps, views)
 
 
+def outline_cost(views: list[np.ndarray]) -> dict:
+    """CPU ms per view, interleaved: the pipeline's ``sift_features`` (the baseline) against
+    GrabCut's outline and its shape."""
+    return interleaved_cpu_ms({"pipeline SIFT (baseline)": functools.partial(sift_features, params=PerceptionParams().sift),
+                               "outline (GrabCut) and its shape": lambda view: outline_shape(grabcut_outline(view))},
+                              views)
+
+
+def outline_overlap(views: dict[str, list[np.ndarray]], masks: dict[str, np.ndarray]) -> dict:
+    """How well GrabCut finds the object: intersection over union with the generator's own mask
+    (what is visible of the object), per view, at GrabCut's 128 px."""
+    overlaps = []
+    for obj, object_views in views.items():
+        for view, mask in zip(object_views, masks[obj]):
+            found = grabcut_outline(view)
+            true = cv2.resize(mask.astype(np.float32), found.shape[::-1], interpolation=cv2.INTER_AREA) > 0.5
+            overlaps.append((found & true).sum() / max((found | true).sum(), 1))
+    return {"mean": round(float(np.mean(overlaps)), 3), "median": round(float(np.median(overlaps)), 3),
+            "under_0.5": round(float(np.mean(np.array(overlaps) < 0.5)), 3), "views": len(overlaps)}
+
+
 def encoding_cost(views: list[np.ndarray]) -> dict:
     """CPU ms per view, interleaved: from the descriptors' best-matching units to the Widrow–Hoff
     step, for the histograms (the baseline, as the pipeline's defaults count them) and for each
@@ -957,13 +1102,17 @@ def main() -> None:
     parser.add_argument("--timing", action="store_true", help="time SIFT and the dense grids, measure nothing else")
     parser.add_argument("--timing-crop", action="store_true",
                         help="time the pipeline's SIFT against the foveal crops' two SIFTs, measure nothing else")
+    parser.add_argument("--timing-outline", action="store_true",
+                        help="time the pipeline's SIFT against GrabCut's outline, measure nothing else")
     args = parser.parse_args()
     cv2.setNumThreads(1)
-    if args.timing_crop:
-        shaded, _, _ = validation_folders()
+    if args.timing_crop or args.timing_outline:
+        shaded, _, masks = validation_folders()
         views = [v for view_list in shaded.values() for v in view_list]
-        print(json.dumps({"cpu_ms_per_view": crop_cost(views), "load_average": os.getloadavg()},
-                         indent=1, ensure_ascii=False))
+        cost = crop_cost(views) if args.timing_crop else outline_cost(views)
+        found = {} if args.timing_crop else {"grabcut_overlap_with_true_outline": outline_overlap(shaded, masks)}
+        print(json.dumps({"cpu_ms_per_view": cost, **found, "load_average": os.getloadavg()}, indent=1,
+                         ensure_ascii=False))
         return
     if args.timing:
         shaded, _, _ = validation_folders()
