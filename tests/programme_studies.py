@@ -24,9 +24,15 @@ retention_trials = {probes}
     return toml + "".join(f'[[conditions]]\nname = "{name}"\nfeedback = "{name}"\n' for name in conditions)
 
 
-def memory_programme_toml(robot: str = "persistent", probes: int = 3) -> str:
+def progression_toml(after: str, add_words: int = 2) -> str:
+    """One [[programme.progression]] rule, to append to a study."""
+    return f'\n[[programme.progression]]\nafter = "{after}"\nadd_words = {add_words}\n'
+
+
+def memory_programme_toml(robot: str = "persistent", probes: int = 3, grows: str | None = None) -> str:
     """The two-condition memory-training programme the export and analysis tests simulate: 3 sessions
-    two days apart, a day's window, up to 16 trials a session until the robot converges."""
+    two days apart, a day's window, up to 16 trials a session until the robot converges; with
+    ``grows`` ("converged" or "any"), a progression rule adding two words after such sessions."""
     return f"""
 slug = "memory-programme"
 title = "Memory training with the robot"
@@ -45,4 +51,4 @@ every_days = 2
 window_days = 1
 robot = "{robot}"
 retention_trials = {probes}
-"""
+""" + (progression_toml(grows) if grows else "")

@@ -93,10 +93,6 @@ def test_probes_measure_what_the_caregiver_remembers_without_teaching_it():
 def test_a_programme_that_cannot_be_simulated_says_why():
     with pytest.raises(UserError, match="half-life"):
         Forgetting(0)
-    grows = parse_study(programme_toml(every_days=2, robot="persistent", probes=0)
-                        + "[[programme.progression]]\nadd_words = 1\n")
-    with pytest.raises(UserError, match="progression"):
-        _run(grows, 3.0)
 
 
 def _cli(*arguments: str) -> tuple[int, str, str]:

@@ -25,10 +25,11 @@ ADHERENCE = ("--miss-probability", "0.3", "--late-probability", "0.6")
 
 
 def simulated(tmp_path: Path, capsys, robot: str = "persistent", probes: int = 3, *flags: str,
-              participants: int = PARTICIPANTS) -> tuple[Path, dict]:
-    """A small programme simulated with --out: (its folder, the summary --json printed)."""
+              participants: int = PARTICIPANTS, grows: str | None = None) -> tuple[Path, dict]:
+    """A small programme simulated with --out: (its folder, the summary --json printed); ``grows``:
+    with a progression rule adding two words after such sessions ("converged" or "any")."""
     config = tmp_path / f"{robot}.toml"
-    config.write_text(memory_programme_toml(robot, probes))
+    config.write_text(memory_programme_toml(robot, probes, grows))
     out = tmp_path / f"sim-{robot}"
     capsys.readouterr()
     assert main(["simulate", "--config", str(config), "--sessions", str(participants), "--out", str(out),
@@ -74,28 +75,52 @@ def test_a_programme_out_has_each_participant_through_every_session_with_probes(
             assert float(row["retention_accuracy"]) == pytest.approx(share)
 
 
+GROWTH = [None, "converged", "any"]
+
+
+@pytest.mark.parametrize("grows", GROWTH, ids=["no-progression", "grows-after-converged", "grows-after-any"])
 @pytest.mark.parametrize("flags", [(), ADHERENCE], ids=["on-time", "late-and-missed"])
-def test_the_exported_logs_replay_with_the_live_sessions_code(tmp_path, capsys, flags):
+def test_the_exported_logs_replay_with_the_live_sessions_code(tmp_path, capsys, flags, grows):
     """Each participant's sessions, replayed in order from their logs (each from the memory the one
     before left), give back every event: the trials, the probes and the robot_memory digests. With
-    missed sessions, the session after one starts from the last one done, as a live one would."""
-    out, _ = simulated(tmp_path, capsys, "persistent", 3, *flags)
-    study = parse_study(memory_programme_toml("persistent", 3))
+    missed sessions, the session after one starts from the last one done, as a live one would. With
+    a progression rule, each robot's vocabulary grows as the live server grows it (memory_after), so
+    the vocabularies and memory digests the logs record are those the replay makes."""
+    out, summary = simulated(tmp_path, capsys, "persistent", 3, *flags, grows=grows, participants=20)
+    study = parse_study(memory_programme_toml("persistent", 3, grows))
     by_session = logs(out)
     order = defaultdict(list)
+    conditions = {}
     for row in table(out, "sessions"):
         order[row["participant"]].append((int(row["programme_session"]), row["session"]))
+        conditions[row["participant"]] = row["condition"]
+    sizes: dict[tuple[str, int], list[int]] = defaultdict(list)
     for participant, sessions in order.items():
+        numbers = [k for k, _ in sorted(sessions)]
         past = [PastSession(study, by_session[name], {}) for _, name in sorted(sessions)]
         replayed, _ = replay_programme(past)  # raises ReplayError on any event that differs
         assert [len(s.events) for s in replayed] == [len(p.events) for p in past]
         assert "robot_memory" not in past[0].events[0].data
         assert all("robot_memory" in p.events[0].data for p in past[1:]), participant
+        for k, session in zip(numbers, replayed):
+            sizes[(conditions[participant], k)].append(len(session.robot.vocabulary[0]))
+    # the vocabulary sizes simulate reports are those of the sessions the logs replay
+    for condition, rows in summary["conditions"].items():
+        for row in rows:
+            replayed_sizes = sizes[(condition, row["session"])]
+            assert row["vocabulary_size"]["mean"] == pytest.approx(sum(replayed_sizes) / len(replayed_sizes))
+            assert (row["vocabulary_size"]["min"], row["vocabulary_size"]["max"]) == (min(replayed_sizes),
+                                                                                        max(replayed_sizes))
+    largest = max(max(found) for found in sizes.values())
+    assert largest > 6 if grows else largest == 6  # grown past the six words of session 1, or never
+    if flags:  # a session done after a missed one: it starts from the last one done, which a miss does not grow
+        assert any(sorted(k for k, _ in sessions) == [1, 3] for sessions in order.values())
 
 
-@pytest.mark.parametrize("flags", [(), ADHERENCE], ids=["on-time", "late-and-missed"])
-def test_analyze_reads_a_programme_out_into_the_means_the_simulation_printed(tmp_path, capsys, flags):
-    out, summary = simulated(tmp_path, capsys, "persistent", 3, *flags)
+@pytest.mark.parametrize(("flags", "grows"), [((), None), (ADHERENCE, None), (ADHERENCE, "converged")],
+                         ids=["on-time", "late-and-missed", "late-and-missed-growing"])
+def test_analyze_reads_a_programme_out_into_the_means_the_simulation_printed(tmp_path, capsys, flags, grows):
+    out, summary = simulated(tmp_path, capsys, "persistent", 3, *flags, grows=grows)
     report = tmp_path / "report"
     assert main(["analyze", str(out), "--out", str(report), "--resamples", "100"]) == 0
     stats = json.loads((report / "stats.json").read_text())

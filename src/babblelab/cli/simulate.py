@@ -319,13 +319,16 @@ def print_programme(report: dict) -> None:
           f"{'inf' if half_life is None else f'{half_life:g}'} days (keeps {inputs['retained_between_sessions']:.0%} "
           f"between on-time sessions); {report['participants_per_condition']} participants per condition; "
           f"{attendance_phrase(inputs)}")
-    print("  condition       session  done  late  missed  first trials  human acc.  terminal acc.  converged  retention")
+    grows = bool(inputs.get("progression"))  # the vocabulary differs between sessions and participants only then
+    print("  condition       session  done  late  missed  first trials  human acc.  terminal acc.  converged  retention"
+          + ("  words (range)" if grows else ""))
     for name, rows in report["conditions"].items():
         for row in rows:
             cells = [_share(row[key]) for key in ("early_accuracy", "human_accuracy", "terminal_accuracy",
                                                    "converged", "retention_accuracy")]
+            words = f"  {_words(row['vocabulary_size']):>13}" if grows else ""
             print(f"  {name:<14} {row['session']:>8}  {row['done']:>4}  {row['late']:>4}  {row['missed']:>6}  "
-                  f"{cells[0]:>12}  {cells[1]:>10}  {cells[2]:>13}  {cells[3]:>9}  {cells[4]:>9}")
+                  f"{cells[0]:>12}  {cells[1]:>10}  {cells[2]:>13}  {cells[3]:>9}  {cells[4]:>9}{words}")
     for name, total in report["adherence"].items():
         print(f"  programme adherence {name}: {total['rate']:.0%} ({total['done']} sessions done, {total['late']} "
               f"of them late, {total['missed']} missed)")
@@ -339,6 +342,11 @@ def attendance_phrase(inputs: dict) -> str:
     window = inputs["window_days"]
     return (f"each later session missed with chance {miss:g}, a done one late with chance {late:g} "
             f"(within {window} day{'s' if window != 1 else ''})")
+
+
+def _words(size: dict | None) -> str:
+    """A session's vocabulary size: the mean over the sessions done, and its range."""
+    return "-" if size is None else f"{size['mean']:.2f} ({size['min']}-{size['max']})"
 
 
 def _share(value) -> str:

@@ -105,7 +105,7 @@ class Robot:
     """S robots of one study condition, seeded by (seed, session id)."""
 
     def __init__(self, study: Study, condition: str, seed: int, session_ids: ArrayLike, perception: str | None = None,
-                 memory: RobotMemory | None = None):
+                 memory: RobotMemory | Sequence[RobotMemory] | None = None):
         self.study = study
         self.condition = study.condition(condition)
         self.seed = int(seed)
@@ -114,7 +114,9 @@ class Robot:
         self.reward_from_perception = study.reward.from_ == "perception"
         self.perception = perception or study.perception.kind
         n, needs = len(self.sessions), len(study.needs)
-        self.vocabulary = self._draw_vocabulary() if memory is None else Vocabularies.repeated(memory.vocabulary, n)
+        self.vocabulary: Sequence[tuple[str, ...]] = self._draw_vocabulary() if memory is None else (
+            Vocabularies.repeated(memory.vocabulary, n) if isinstance(memory, RobotMemory)
+            else _row_vocabularies(memory, n))
         self.decay = np.asarray([study.motivation.decay[need] for need in study.needs])
         self.affordance = np.asarray(study.affordances(), dtype=np.int64)
         self.positive_expression = feedback.positive_table(self.condition.feedback, study.needs, study.feedback.dot,
@@ -148,8 +150,15 @@ class Robot:
                 "fulfilled": ((n, needs), count), "end_reason": ((n,), count), "pending_need": ((n,), count),
                 "pending_word": ((n,), count)}
 
-    def _remember(self, memory: RobotMemory) -> None:
-        """Start every row from ``memory`` (a programme's persistent robot)."""
+    def _remember(self, memory: RobotMemory | Sequence[RobotMemory]) -> None:
+        """Start every row from ``memory`` (a programme's persistent robot), or each row from its own
+        (a batch of programme participants whose vocabularies have grown differently)."""
+        if not isinstance(memory, RobotMemory):
+            states = [m.perception for m in memory if m.perception is not None]  # all or none: one perceiver
+            perception = {key: np.stack([state[key] for state in states]) for key in states[0]} if states else None
+            self._start_from(np.stack([m.q for m in memory]), np.stack([m.pulls for m in memory]),
+                             np.stack([m.wins for m in memory]), perception)
+            return
         n = len(self.sessions)
         perception = None if memory.perception is None else {
             key: np.repeat(value[None], n, axis=0) for key, value in memory.perception.items()}
@@ -375,6 +384,15 @@ class Robot:
             "perception": self.perception,
             "policy": self.policy.name,
         }
+
+
+def _row_vocabularies(memories: Sequence[RobotMemory], rows: int) -> list[tuple[str, ...]]:
+    """Each row's words, from its own memory: one memory per row, all of one vocabulary size (the
+    batch's tables have one width)."""
+    if len(memories) != rows or len({len(m.vocabulary) for m in memories}) != 1:
+        raise ValueError(f"one memory per row, all with as many words: got {len(memories)} for {rows} rows, "
+                         f"with {sorted({len(m.vocabulary) for m in memories})} words")
+    return [m.vocabulary for m in memories]
 
 
 def _outputs(rows: int, tables: dict[str, int], fields: dict[str, Any]) -> dict[str, np.ndarray]:

@@ -7,13 +7,20 @@ left, grown by the programme's progression rules, is the next session's starting
 
 from __future__ import annotations
 
+from collections import defaultdict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from babblelab.mind.phonology import vocabulary
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from babblelab.mind.phonology import vocabularies
 from babblelab.session.engine import RobotMemory
 from babblelab.session.session import Session
+
+if TYPE_CHECKING:
+    from babblelab.study.config import ProgressionRule
 
 
 @dataclass(frozen=True)
@@ -27,17 +34,45 @@ class PastSession:
 
 def memory_after(session: Session) -> RobotMemory:
     """What ``session``'s robot knows at its end, grown by the progression rules that apply."""
-    memory = session.robot.memory(0)
-    for rule in session.study.programme.progression:
-        if rule.after == "any" or session.end_reason == "converged":
-            memory = memory.with_words(_new_words(session, memory.vocabulary, rule.add_words),
-                                       session.robot.policy.initial_q)
-    return memory
+    return memories_after([session.robot.memory(0)], session.study.programme.progression,
+                          [session.end_reason == "converged"], session.seed, [session.session_index],
+                          session.robot.policy.initial_q)[0]
 
 
-def _new_words(session: Session, known: tuple[str, ...], count: int) -> tuple[str, ...]:
-    """``count`` words the robot does not know, drawn from the session's own seed (so the log decides them)."""
-    drawn = vocabulary(len(known) + count, session.seed, session.session_index)
+def memories_after(memories: Sequence[RobotMemory], progression: Sequence[ProgressionRule], converged: Sequence[bool],
+                   seed: int, sessions: Sequence[int], initial_q: float) -> list[RobotMemory]:
+    """What the robots of sessions ``sessions`` (ids under ``seed``, each done) know at their ends
+    (``memories``; ``converged``: whether each converged), each grown by the progression rules
+    that apply to it, in order: ``memory_after`` for one session or a simulated batch's. A rule's new
+    words are drawn at once for the sessions whose vocabularies have one size."""
+    grown = list(memories)
+    for rule in progression:
+        by_size: dict[int, list[int]] = defaultdict(list)
+        for i in np.flatnonzero(grows(rule, converged)).tolist():
+            by_size[len(grown[i].vocabulary)].append(i)
+        for rows in by_size.values():
+            added = new_words(seed, [sessions[i] for i in rows], [grown[i].vocabulary for i in rows], rule.add_words)
+            for i, words in zip(rows, added):
+                grown[i] = grown[i].with_words(words, initial_q)
+    return grown
+
+
+def grows(rule: ProgressionRule, converged: ArrayLike) -> NDArray[np.bool_]:
+    """Whether progression ``rule`` adds words after a session that was done: after any, or only
+    after one whose robot converged. ``converged`` is one flag, or one per session (the simulator's
+    batch), and so is the answer."""
+    return np.logical_or(rule.after == "any", converged)
+
+
+def new_words(seed: int, sessions: Sequence[int], known: Sequence[tuple[str, ...]], count: int) -> list[tuple[str, ...]]:
+    """For each of ``sessions`` (ids under ``seed``), ``count`` words its robot does not know
+    (``known``: its vocabulary, all of one size), drawn from the session's own seed, so the log
+    decides them: the first ``count`` of its ``len(known) + count`` drawn words that are new."""
+    drawn = vocabularies(len(known[0]) + count, seed, sessions)
+    return [_first_new(drawn[i], set(words), count) for i, words in enumerate(known)]
+
+
+def _first_new(drawn: tuple[str, ...], known: set[str], count: int) -> tuple[str, ...]:
     return tuple(word for word in drawn if word not in known)[:count]
 
 

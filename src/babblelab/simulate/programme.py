@@ -11,6 +11,10 @@ participant), run by the same trial loop as any batch. Between two sessions:
   or missed session (``Attendance``: who misses a session, and how late the others come);
 - a missed session has no trials: the robot and the caregiver come to the next one as they left
   the last one done, as in a live programme, whose memory is the fold of the logs of the sessions done;
+- a persistent robot grows by the programme's progression rules after each session done, as a live
+  one does (``session.programme.memories_after``: the same rule and the same new words); the robots of
+  a session are then run in cohorts of one vocabulary size (``Cohort``), each participant keeping its
+  row of the one caregiver, whose tables have room for every word the robot may come to know;
 - a fresh robot with a vocabulary drawn per session says new words, so nothing the caregiver
   knew of the old ones carries over;
 - a later session of a persistent robot opens with the study's retention probes: the caregiver
@@ -20,16 +24,19 @@ participant), run by the same trial loop as any batch. Between two sessions:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from babblelab.caregivers.base import FORGET_COUNTER
+from babblelab.caregivers.builtin import BUILTIN
 from babblelab.errors import UserError
 from babblelab.mind import rng
-from babblelab.session.engine import Robot
+from babblelab.mind.phonology import Vocabularies
+from babblelab.session.engine import Robot, RobotMemory
 from babblelab.session.probes import need_order
+from babblelab.session.programme import memories_after
 from babblelab.simulate.batch import BatchResult, run_trials
 
 if TYPE_CHECKING:
@@ -129,6 +136,9 @@ class ProgrammeBatch:
     memories: list[list[str] | None]
     days: np.ndarray  # (participants, sessions): the day each session was done, from the first; MISSED
     due: np.ndarray  # (sessions,): each session's due day, from the first
+    # (participants, sessions): how many words each robot knew in each session (the same for all
+    # without progression rules); for a missed session, those it would have had
+    words: np.ndarray
 
     def attended(self, k: int) -> np.ndarray:
         """Per participant, whether they did session ``k`` (from 1)."""
@@ -141,44 +151,197 @@ def programme_session_ids(participants: np.ndarray, sessions: int) -> list[np.nd
     return [participants * sessions + k for k in range(sessions)]
 
 
-def check_simulable(study: Study) -> None:
-    if study.programme.progression:
-        raise UserError("a programme with [[programme.progression]] rules cannot be simulated yet "
-                        "(the vocabulary would grow between sessions); simulate it without them")
-
-
 def run_programme_batch(study: Study, condition: str, caregiver, seed: int, participants, forgetting: Forgetting,
                         perception: str | None = None, memories: bool = False,
                         attendance: Attendance = Attendance()) -> ProgrammeBatch:
     """Run every session of the programme for ``participants`` (their ids), in order; with
     ``memories``, keep the digest of what each later session's robot started from (for its log)."""
-    check_simulable(study)
     programme = study.programme
     attendance.check(programme)
     ids = programme_session_ids(participants, programme.sessions)
     days = session_days(programme, seed, participants, attendance)
     last = days[:, 0].copy()  # each participant's last day with a session
     robot = Robot(study, condition, seed, ids[0], perception)
-    caregiver.reset(study, seed, robot.sessions, robot.vocabulary)
+    caregiver.reset(study, seed, robot.sessions, caregiver_words(study, robot, caregiver))
+    cohorts = [Cohort(None, robot)]
     sessions = [run_trials(robot, caregiver)]
     probes: list[ProbeAnswers | None] = [None]
     digests: list[list[str] | None] = [None]
+    words = [vocabulary_sizes(cohorts, len(ids[0]))]
     persistent = programme.robot == "persistent"
     same_words = persistent or bool(study.vocabulary.words) or study.vocabulary.seed is not None
     for k in range(1, programme.sessions):
-        previous, robot = robot, Robot(study, condition, seed, ids[k], perception)
-        if persistent:
-            robot.continue_from(previous)
-        digests.append([previous.memory(row).digest() for row in range(len(ids[k]))] if persistent and memories
-                       else None)
-        caregiver.next_session(robot.sessions)
+        cohorts, started = next_cohorts(study, condition, seed, ids[k - 1: k + 1], perception, cohorts,
+                                        (sessions[-1], days[:, k - 1] != MISSED), memories)
+        digests.append(started)
+        words.append(vocabulary_sizes(cohorts, len(ids[k])))
+        caregiver.next_session(ids[k])
         attending = days[:, k] != MISSED
         caregiver.forget(retained_over(forgetting, days[:, k] - last, attending) if same_words else 0.0)
-        probes.append(retention_probes(robot, caregiver) if persistent and programme.retention_trials else None)
-        sessions.append(run_trials(robot, caregiver, attending=None if attending.all() else attending))
+        answers, result = run_cohorts(cohorts, caregiver, attending, persistent and programme.retention_trials > 0)
+        probes.append(answers)
+        sessions.append(result)
         last = np.where(attending, days[:, k], last)
     due = np.arange(programme.sessions) * programme.every_days
-    return ProgrammeBatch(sessions, probes, digests, days, due)
+    return ProgrammeBatch(sessions, probes, digests, days, due, np.stack(words, axis=1))
+
+
+def run_cohorts(cohorts: list[Cohort], caregiver, attending: np.ndarray,
+                probing: bool) -> tuple[ProbeAnswers | None, BatchResult]:
+    """A later session of every participant, each cohort as its own batch (a participant is in one
+    cohort, and every draw is keyed by its own session, so their order does not matter): its retention
+    probes, if ``probing``, then the trials of those ``attending``."""
+    answers, results = [], []
+    for cohort in cohorts:
+        seen_by = cohort.caregiver(caregiver)
+        if probing:
+            answers.append(retention_probes(cohort.robot, seen_by))
+        coming = cohort.of(attending)
+        results.append(run_trials(cohort.robot, seen_by, attending=None if coming.all() else coming))
+    participants = len(attending)
+    return (merged_probes(cohorts, answers, participants) if probing else None,
+            merged_results(cohorts, results, participants))
+
+
+@dataclass(frozen=True)
+class Cohort:
+    """The participants of a session whose robots have one vocabulary size, run as a batch of their
+    own (the engine's tables have one width): their rows in the programme's batch (None: every
+    participant, in order) and their robots."""
+
+    rows: np.ndarray | None
+    robot: Robot
+
+    def members(self, participants: int) -> list[int]:
+        """The cohort's participants' rows, in the order of its batch."""
+        return list(range(participants)) if self.rows is None else self.rows.tolist()
+
+    def of(self, values: np.ndarray) -> np.ndarray:
+        """The cohort's entries of a per-participant array."""
+        return values if self.rows is None else values[self.rows]
+
+    def caregiver(self, caregiver):
+        """The participants' caregiver as the cohort's batch sees it (row i: the cohort's i-th participant)."""
+        return caregiver if self.rows is None else CaregiverRows(caregiver, self.rows)
+
+
+class CaregiverRows:
+    """A caregiver of the whole batch seen through some of its rows: row i here is row ``rows[i]``
+    there. Each participant keeps one caregiver (its parameters, memory and draws, all keyed by its
+    own row and session) whatever cohort its robot is in."""
+
+    def __init__(self, caregiver, rows: np.ndarray):
+        self.caregiver, self.rows = caregiver, rows
+
+    @property
+    def name(self) -> str:
+        return self.caregiver.name
+
+    def draw(self, rows, iteration, word, need):
+        return self.caregiver.draw(self.rows[rows], iteration, word, need)
+
+    def observe(self, rows, iteration, word, objects, reward, expression) -> None:
+        self.caregiver.observe(self.rows[rows], iteration, word, objects, reward, expression)
+
+
+def caregiver_words(study: Study, robot: Robot, caregiver):
+    """The vocabularies the caregiver is reset with. Under progression its tables, which have a
+    column per word, have room from the start for every word the robot may come to know (a word not
+    said yet is as never heard, and only a said word's column is read, so the room changes no
+    choice); the built-in models read only how many words there are."""
+    rules = study.programme.progression
+    if not rules:
+        return robot.vocabulary
+    if type(caregiver) not in BUILTIN.values():
+        raise UserError(f"caregiver {caregiver.name} cannot be simulated over a programme with "
+                        "[[programme.progression]] rules: only the built-in models have room for the words the robot "
+                        "adds between sessions")
+    most = len(robot.vocabulary[0]) + (study.programme.sessions - 1) * sum(rule.add_words for rule in rules)
+    return Vocabularies.repeated(("",) * most, len(robot.sessions))
+
+
+def next_cohorts(study: Study, condition: str, seed: int, ids: list[np.ndarray], perception: str | None,
+                 cohorts: list[Cohort], previous: tuple[BatchResult, np.ndarray],
+                 memories: bool) -> tuple[list[Cohort], list[str] | None]:
+    """The robots of the participants' next session (``ids``: the last session's ids and the next's)
+    and, with ``memories``, the digest of what each persistent one starts from. A persistent robot
+    starts from what it knew at the end of its last session (``previous``: that session's result, and
+    who did it), grown by the progression rules as a live one is (``session.programme.memories_after``);
+    a missed session grows nothing."""
+    if study.programme.robot != "persistent":
+        return [Cohort(None, Robot(study, condition, seed, ids[1], perception))], None
+    if not study.programme.progression:
+        (last,) = cohorts
+        robot = Robot(study, condition, seed, ids[1], perception)
+        robot.continue_from(last.robot)
+        return [Cohort(None, robot)], [last.robot.memory(row).digest() for row in range(len(ids[1]))] if memories else None
+    known = grown_memories(study, seed, ids[0], cohorts, previous)
+    sizes = np.array([len(memory.vocabulary) for memory in known])
+    groups = [np.flatnonzero(sizes == size) for size in np.unique(sizes)]
+    next_ = [Cohort(rows if len(groups) > 1 else None,
+                    Robot(study, condition, seed, ids[1][rows], perception, memory=[known[i] for i in rows]))
+             for rows in groups]
+    return next_, [memory.digest() for memory in known] if memories else None
+
+
+def grown_memories(study: Study, seed: int, last_ids: np.ndarray, cohorts: list[Cohort],
+                   previous: tuple[BatchResult, np.ndarray]) -> list[RobotMemory]:
+    """Per participant, what their robot knows after their last session: its robot's memory, grown
+    by the progression rules after a session they did (converged as the batch's own end reason says)."""
+    result, done = previous
+    held = [(row, cohort.robot.memory(j)) for cohort in cohorts for j, row in enumerate(cohort.members(len(last_ids)))]
+    known = [memory for _, memory in sorted(held, key=lambda pair: pair[0])]
+    rows = np.flatnonzero(done).tolist()
+    reasons = result.end_reasons
+    grown = memories_after([known[i] for i in rows], study.programme.progression,
+                           [reasons[i] == "converged" for i in rows], seed, last_ids[rows].tolist(),
+                           cohorts[0].robot.policy.initial_q)
+    for i, memory in zip(rows, grown):
+        known[i] = memory
+    return known
+
+
+def vocabulary_sizes(cohorts: list[Cohort], participants: int) -> np.ndarray:
+    """Per participant, how many words their robot knows in the session the cohorts run."""
+    sizes = np.empty(participants, dtype=np.int64)
+    for cohort in cohorts:
+        sizes[slice(None) if cohort.rows is None else cohort.rows] = len(cohort.robot.vocabulary[0])
+    return sizes
+
+
+def merged_results(cohorts: list[Cohort], results: list[BatchResult], participants: int) -> BatchResult:
+    """The cohorts' results as one batch's, each participant in its row."""
+    if cohorts[0].rows is None:
+        return results[0]
+    vocabulary: list[tuple[str, ...]] = [()] * participants
+    for cohort, result in zip(cohorts, results):
+        for j, row in enumerate(cohort.members(participants)):
+            vocabulary[row] = result.vocabulary[j]
+    recorded = results[0].levels is not None
+    return replace(results[0], sessions=_by_row(cohorts, [r.sessions for r in results], participants, 0),
+                   vocabulary=vocabulary,
+                   trials={name: _by_row(cohorts, [r.trials[name] for r in results], participants, 1)
+                           for name in results[0].trials},
+                   levels=_by_row(cohorts, [r.levels for r in results], participants, 1) if recorded else None,
+                   motivation=_by_row(cohorts, [r.motivation for r in results], participants, 1) if recorded else None)
+
+
+def merged_probes(cohorts: list[Cohort], answers: list[ProbeAnswers], participants: int) -> ProbeAnswers:
+    if cohorts[0].rows is None:
+        return answers[0]
+    return ProbeAnswers(*(_by_row(cohorts, [getattr(a, name) for a in answers], participants, 0)
+                          for name in ("needs", "words", "objects", "correct")))
+
+
+def _by_row(cohorts: list[Cohort], tables: list, participants: int, axis: int) -> np.ndarray:
+    """The cohorts' tables as one, the participants on ``axis``, each in its row."""
+    first = tables[0]
+    shape = (*first.shape[:axis], participants, *first.shape[axis + 1:])
+    merged = np.empty(shape, dtype=first.dtype)
+    for cohort, table in zip(cohorts, tables):
+        index = (slice(None),) * axis + (cohort.rows,)
+        merged[index] = table
+    return merged
 
 
 def retention_probes(robot: Robot, caregiver) -> ProbeAnswers:
@@ -258,10 +421,21 @@ def by_session(batch: ProgrammeBatch) -> list[dict]:
         row: dict = {"session": k, "participants": adherence["done"], **adherence}
         for name, values in outcomes.items():
             row[name] = float(np.nanmean(values)) if np.isfinite(values).any() else None
+        row["vocabulary_size"] = vocabulary_summary(batch.words[batch.attended(k), k - 1])
         # iteration, mean, SD and number running of the MAR of the sessions done (mar.png draws them)
         row["mar_by_iteration"] = mean_mar_by_iteration([batch.sessions[k - 1]]) if adherence["done"] else None
         rows.append(row)
     return rows
+
+
+def vocabulary_summary(sizes: np.ndarray) -> dict | None:
+    """How many words the robots of the sessions done knew: mean, least, most, and the share of
+    the sessions at each size (None when nobody did the session)."""
+    if not len(sizes):
+        return None
+    counts = np.bincount(sizes)
+    return {"mean": float(sizes.mean()), "min": int(sizes.min()), "max": int(sizes.max()),
+            "share": {str(size): float(counts[size] / len(sizes)) for size in np.flatnonzero(counts).tolist()}}
 
 
 # --------------------------------------------------------------------------- simulate and power
@@ -297,5 +471,6 @@ def programme_inputs(study: Study, forgetting: Forgetting, attendance: Attendanc
     return {"sessions": programme.sessions, "every_days": programme.every_days,
             "window_days": programme.window_days, "robot": programme.robot,
             "retention_trials": programme.retention_trials,
+            "progression": [rule.model_dump(mode="json") for rule in programme.progression],
             "half_life_days": None if math.isinf(half_life) else half_life,
             "retained_between_sessions": forgetting.retained(programme.every_days), **attendance.as_dict()}

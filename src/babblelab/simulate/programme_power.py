@@ -16,7 +16,6 @@ import numpy as np
 from babblelab.simulate.programme import (
     Attendance,
     Forgetting,
-    check_simulable,
     programme_inputs,
     run_programme_batch,
     session_outcomes,
@@ -37,7 +36,6 @@ def programme_power(design, n_values: list[int], alpha: float, forgetting: Forge
     from babblelab.simulate.power import power_cell, session_ids
     from babblelab.stats.vectorised import welch_pvalues
 
-    check_simulable(design.study)
     table = []
     for n in n_values:
         groups = []
