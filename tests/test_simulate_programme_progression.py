@@ -134,3 +134,27 @@ def test_a_plugin_caregiver_cannot_run_a_growing_programme(tmp_path):
     study = _grown_study(progression_toml("any", 1))
     with pytest.raises(UserError, match="built-in models have room for the words"):
         run_programme_batch(study, "dot", load_caregiver(f"{plugin}:Mine"), 5, PARTICIPANTS, Forgetting(3.0))
+
+
+def test_a_learning_perceivers_robots_grow_and_their_logs_replay():
+    """With the SIFT perceiver each robot carries its perception too: the cohorts' robots start from
+    their rows' own states, and the logs replay with the live code (which checks every memory digest,
+    the perceiver's state included)."""
+    from collections import defaultdict
+
+    from babblelab.session.programme import PastSession, replay_programme
+    from babblelab.simulate.programme_export import programme_records
+
+    study = parse_study(programme_toml(window_days=1, probes=1).replace(
+        'rule = "max_iterations"\nmax_iterations = 12', 'rule = "converged"\nmax_iterations = 6\nmin_iterations = 3')
+        + '[perception]\nkind = "sift"\n' + progression_toml("any", 1) + progression_toml("converged", 2))
+    batch = run_programme_batch(study, "dot", load_caregiver("atp"), 3, np.arange(6), Forgetting(3.0), memories=True,
+                                attendance=Attendance(miss=0.3))
+    assert len(np.unique(batch.words[:, 2])) > 1  # cohorts of several sizes
+    by_participant = defaultdict(list)  # in the batch's row order, as programme_records yields them
+    for record in programme_records(study, {"dot": batch}, "atp", 3):
+        by_participant[record.participant].append(record)
+    for row, records in enumerate(by_participant.values()):
+        replayed, _ = replay_programme([PastSession(study, [e.to_dict() for e in r.events], {}) for r in records])
+        assert [len(s.robot.vocabulary[0]) for s in replayed] == [batch.words[row, r.programme_session - 1]
+                                                                  for r in records]
