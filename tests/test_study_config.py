@@ -1,5 +1,6 @@
 """Study files: the shipped presets validate, and a bad file names the field."""
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,30 @@ from babblelab.study import StudyError, default_study, load_study, parse_study
 from babblelab.study.config import study_json_schema
 
 STUDIES = Path(__file__).resolve().parents[1] / "studies"
+DOCS = STUDIES.parent / "docs"
+
+
+def _studies_the_docs_run() -> list[str]:
+    """The study files the docs' commands name (lower case: STUDY.toml is a placeholder)."""
+    pages = [*DOCS.glob("*.md"), STUDIES.parent / "README.md"]
+    return sorted({name for page in pages
+                   for name in re.findall(r"--config studies/([a-z0-9-]+\.toml)", page.read_text(encoding="utf-8"))})
+
+
+def test_the_docs_run_several_shipped_studies():
+    assert {"pilot-2023.toml", "memory-programme.toml", "two-conditions-programme.toml"} <= set(_studies_the_docs_run())
+
+
+@pytest.mark.parametrize("name", _studies_the_docs_run())
+def test_every_study_a_doc_simulates_is_shipped_and_valid(name):
+    """A newcomer can run each `--config studies/…` command of the docs as it is written."""
+    assert load_study(STUDIES / name).slug == name.removesuffix(".toml")
+
+
+def test_the_programme_worked_example_is_the_shipped_file():
+    text = (DOCS / "programme.md").read_text(encoding="utf-8")
+    listing = text.split("`studies/memory-programme.toml`:\n\n```toml\n", 1)[1].split("```", 1)[0]
+    assert listing == (STUDIES / "memory-programme.toml").read_text(encoding="utf-8")
 
 
 @pytest.mark.parametrize("name", ["pilot-2023.toml", "heikkinen-2024.toml"])
