@@ -212,7 +212,7 @@ def test_cli_json_and_files(tmp_path, capsys):
 
 def test_bootstrap_is_included_only_when_asked(capsys):
     assert main(["power", "--n", "5", "--studies", "6", "--max-iterations", "10", "--workers", "1", "--json",
-                 "--bootstrap-resamples", "49"]) == 0
+                 "--bootstrap-resamples", "100"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert "mean_reward.bootstrap_diff" in result["tests"] and result["omitted"] == {}
     cell = result["table"][0]["tests"]["mean_reward"]["bootstrap_diff"]

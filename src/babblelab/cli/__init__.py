@@ -13,6 +13,7 @@ import os
 import sys
 import time
 
+from babblelab.cli.values import check_seed
 from babblelab.errors import UserError
 
 # Module names under babblelab.cli, in the order they appear in --help.
@@ -55,6 +56,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        check_seed(args)
         return int(args.handler(args) or 0)
     except UserError as error:
         print(f"babblelab: error: {error}", file=sys.stderr)

@@ -59,9 +59,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from babblelab.analysis.report import analyze  # heavy imports only when the command runs
     from babblelab.cli.simulate import stage
+    from babblelab.stats.scalar import MIN_RESAMPLES
 
-    if args.resamples < 100:
-        raise UserError(f"--resamples must be at least 100 (got {args.resamples})")
+    if args.resamples < MIN_RESAMPLES:
+        raise UserError(f"--resamples must be at least {MIN_RESAMPLES} (got {args.resamples})")
     include_simulated = False if args.exclude_simulated else (True if args.allow_mixed else None)
     result = analyze(
         args.source, args.out, study=args.study, include_pilot=args.include_pilot,

@@ -24,10 +24,13 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    from babblelab.cli.serve import check_serve_options
     from babblelab.simulate.array_export import write_run
     from babblelab.simulate.run import plot_mar, simulate, summary
     from babblelab.study import default_study
 
+    if not args.no_serve:
+        check_serve_options(args)  # a bad server option stops the demo before it writes --out
     study = default_study()
     result = simulate(study, "atp", [c.name for c in study.conditions], args.sessions, seed=0)
     report = summary(result)

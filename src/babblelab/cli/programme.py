@@ -74,11 +74,13 @@ def run_adherence(args: argparse.Namespace) -> int:
 
 
 def run_invite(args: argparse.Namespace) -> int:
+    from babblelab.cli.values import base_url
     from babblelab.errors import UserError
     from babblelab.store import contacts, open_store, repo
     from babblelab.store.db import session_factory
     from babblelab.study import parse_study
 
+    link_base = base_url("--base-url", args.base_url)
     if len(args.label) > 200:
         raise UserError("--label has at most 200 characters")
     try:
@@ -98,5 +100,5 @@ def run_invite(args: argparse.Namespace) -> int:
                 contacts.set_contact(db, participant.id, address)
     finally:
         engine.dispose()
-    print(f"{participant.id} {args.base_url.rstrip('/')}/app/?study={args.study}&invite={code}")
+    print(f"{participant.id} {link_base}/app/?study={args.study}&invite={code}")
     return 0

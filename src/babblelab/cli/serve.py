@@ -90,22 +90,28 @@ def mail_settings(args: argparse.Namespace) -> SmtpSettings | None:
     return smtp_settings(args.smtp, args.smtp_from, args.smtp_starttls)
 
 
-def run(args: argparse.Namespace) -> int:
-    import uvicorn
-
-    from babblelab.server.app import BODY_OVERHEAD, create_app
-
+def check_serve_options(args: argparse.Namespace) -> SmtpSettings | None:
+    """Every serve option checked, before anything runs or is written (``demo`` calls it before
+    its simulation); the mail settings."""
     if not 0 < args.port < 65536:
         raise UserError(f"--port must be 1–65535, got {args.port}")
     if args.max_image_bytes <= 0:
         raise UserError("--max-image-bytes must be positive")
     if args.max_image_pixels <= 0:
         raise UserError("--max-image-pixels must be positive")
-    if args.joins_per_minute < 0:
-        raise UserError("--joins-per-minute must be 0 (no limit) or positive")
-    if args.logins_per_minute < 0:
-        raise UserError("--logins-per-minute must be 0 (no limit) or positive")
-    smtp = mail_settings(args)
+    if not args.joins_per_minute >= 0:  # NaN too: it would pass a < 0 test and limit nothing
+        raise UserError(f"--joins-per-minute must be 0 (no limit) or positive, got {args.joins_per_minute}")
+    if not args.logins_per_minute >= 0:  # NaN too: it would pass a < 0 test and limit nothing
+        raise UserError(f"--logins-per-minute must be 0 (no limit) or positive, got {args.logins_per_minute}")
+    return mail_settings(args)
+
+
+def run(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from babblelab.server.app import BODY_OVERHEAD, create_app
+
+    smtp = check_serve_options(args)
     app = create_app(args.db, max_image_bytes=args.max_image_bytes, audio_dir=args.audio_dir,
                      joins_per_minute=args.joins_per_minute or None, max_image_pixels=args.max_image_pixels,
                      logins_per_minute=args.logins_per_minute or None, secure_cookies=args.secure_cookies,

@@ -104,7 +104,10 @@ def attendance_of(args):
 
 def caregiver_choice(args):
     """(caregiver name, population or None) from --caregiver and --caregiver-population."""
-    if not args.caregiver_population:
+    for flag, value in (("--caregiver", args.caregiver), ("--caregiver-population", args.caregiver_population)):
+        if value is not None and not value.strip():  # '' would fall back to the default silently
+            raise UserError(f"{flag} is empty")
+    if args.caregiver_population is None:
         return args.caregiver or "atp", None
     from babblelab.caregivers.population import load_population
 
@@ -127,6 +130,8 @@ def parse_params(items: list[str]) -> dict:
         key, sep, value = item.partition("=")
         if not sep or not key.isidentifier():
             raise UserError(f"--caregiver-param {item!r}: expected KEY=VALUE")
+        if key in params:  # the later one would win silently
+            raise UserError(f"--caregiver-param {key} is given twice")
         try:
             params[key] = float(value) if any(c in value for c in ".eE") else int(value)
         except ValueError:

@@ -177,14 +177,17 @@ def list_studies(args: argparse.Namespace) -> int:
 def preview_link(args: argparse.Namespace) -> int:
     from datetime import timedelta
 
+    from babblelab.cli.values import base_url
     from babblelab.errors import UserError
     from babblelab.server.previews import MAX_LIFETIME, make_preview
     from babblelab.store import open_store, repo
     from babblelab.store.db import session_factory
 
+    longest = MAX_LIFETIME / timedelta(hours=1)
+    if not 1 / 60 <= args.hours <= longest:  # before timedelta, which NaN, inf and 1e308 crash
+        raise UserError(f"--hours must be from 1/60 to {longest:g}, got {args.hours}")
     lifetime = timedelta(hours=args.hours)
-    if not timedelta(minutes=1) <= lifetime <= MAX_LIFETIME:
-        raise UserError(f"--hours must be from 1/60 to {MAX_LIFETIME.days * 24}")
+    link_base = base_url("--base-url", args.base_url)
     engine = open_store(args.db)
     try:
         with session_factory(engine)() as db, db.begin():
@@ -193,7 +196,7 @@ def preview_link(args: argparse.Namespace) -> int:
             made = make_preview(db, args.slug, lifetime)
     finally:
         engine.dispose()
-    print(made.url(args.base_url, args.slug))
+    print(made.url(link_base, args.slug))
     print(f"valid until {made.expires_at.isoformat(timespec='minutes')}")
     return 0
 

@@ -31,6 +31,7 @@ import numpy as np
 from babblelab.errors import UserError
 from babblelab.session.metrics import OUTCOMES
 from babblelab.simulate.parallel import Workers, default_workers  # noqa: F401 (default_workers: bench/power.py)
+from babblelab.stats.scalar import MIN_RESAMPLES
 from babblelab.stats.vectorised import bootstrap_excludes_zero, logrank_pvalues, mann_whitney_pvalues, welch_pvalues
 
 if TYPE_CHECKING:
@@ -261,8 +262,9 @@ def validate(design: PowerDesign, n_values, alpha: float) -> None:
         raise UserError("--studies must be at least 1")
     if not 0 < alpha < 1:
         raise UserError(f"--alpha {alpha}: must be between 0 and 1")
-    if design.bootstrap_resamples < 0:
-        raise UserError("--bootstrap-resamples must be 0 (off) or more")
+    if design.bootstrap_resamples < 0 or 0 < design.bootstrap_resamples < MIN_RESAMPLES:
+        raise UserError(f"--bootstrap-resamples must be 0 (off) or at least {MIN_RESAMPLES}, "
+                        f"got {design.bootstrap_resamples}")
     if not n_values:
         raise UserError("--n: no sample sizes given")
 

@@ -46,6 +46,10 @@ SMALL_GROUP = 10
 """Groups smaller than this get a warning: tests and intervals are unreliable with so few values."""
 
 DEFAULT_RESAMPLES = 9999
+MIN_RESAMPLES = 100
+"""Fewest bootstrap resamples a command accepts: below it the 2.5 % and 97.5 % quantiles of the
+resampled differences are the two or three most extreme draws, so an interval (and whether it
+excludes zero) says nothing reproducible."""
 EXACT_MWU_LIMIT = 2500  # n1*n2 up to which the exact (tie-free) U distribution is used
 _Z975 = float(special.ndtri(0.975))
 

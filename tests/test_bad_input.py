@@ -1,0 +1,96 @@
+"""Bad input from outside, command by command: each is one clear error line naming the flag, file or
+field (exit status 2), never "internal error", and nothing is written."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from babblelab.cli import main
+
+QUICK = ["--max-iterations", "5", "--no-progress"]
+
+
+def refused(argv: list[str], capsys) -> str:
+    """The error line of a command that must refuse ``argv`` (argparse's own refusals exit)."""
+    try:
+        code = main(argv)
+    except SystemExit as exit:
+        code = exit.code
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert "internal error" not in err and "Traceback" not in err
+    return err.splitlines()[-1]
+
+
+@pytest.mark.parametrize("command", [
+    ["simulate", "--sessions", "2", *QUICK],
+    ["power", "--studies", "2", "--n", "3", *QUICK],
+    ["sensitivity", "--sessions", "2"],
+    ["fit", "recover", "--model", "wsls", "--participants", "3"],
+    ["perception", "eval", "--train-per-class", "1", "--test-per-class", "1"],
+])
+@pytest.mark.parametrize("seed", ["-1", "18446744073709551616"])
+def test_a_seed_outside_unsigned_64_bits_is_refused_by_name(command, seed, capsys):
+    err = refused([*command, "--seed", seed], capsys)
+    assert err == f"babblelab: error: --seed must be 0 or more and below 2^64, got {seed}"
+
+
+def test_the_largest_seed_still_runs(capsys):
+    assert main(["simulate", "--sessions", "2", *QUICK, "--seed", str(2**64 - 1), "--json"]) == 0
+
+
+@pytest.mark.parametrize("argv,fragment", [
+    (["--caregiver", ""], "--caregiver is empty"),
+    (["--caregiver-population", ""], "--caregiver-population is empty"),
+    (["--caregiver-param", "alpha=0.1", "--caregiver-param", "alpha=0.2"], "--caregiver-param alpha is given twice"),
+])
+def test_an_empty_or_repeated_caregiver_flag_is_not_a_silent_default(argv, fragment, capsys):
+    assert fragment in refused(["simulate", "--sessions", "2", *QUICK, *argv], capsys)
+
+
+def test_power_refuses_a_bootstrap_of_too_few_resamples(capsys):
+    err = refused(["power", "--studies", "2", "--n", "3", *QUICK, "--bootstrap-resamples", "3"], capsys)
+    assert "--bootstrap-resamples must be 0 (off) or at least 100, got 3" in err
+
+
+def test_demo_checks_the_server_options_before_it_simulates_and_writes(tmp_path, capsys):
+    out = tmp_path / "demo-out"
+    assert "--port must be 1–65535" in refused(["demo", "--sessions", "2", "--out", str(out), "--port", "0"], capsys)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("flag,value", [("--joins-per-minute", "nan"), ("--logins-per-minute", "nan")])
+def test_a_nan_rate_limit_is_refused(flag, value, tmp_path, capsys):
+    out = tmp_path / "demo-out"
+    assert f"{flag} must be 0 (no limit) or positive, got nan" in refused(
+        ["demo", "--sessions", "2", "--out", str(out), flag, value], capsys)
+    assert not out.exists()
+
+
+@pytest.fixture
+def study_db(tmp_path) -> str:
+    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    study = tmp_path / "study.toml"
+    study.write_text('slug = "bad-input"\n')
+    assert main(["study", "create", str(study), "--db", url]) == 0
+    return url
+
+
+@pytest.mark.parametrize("hours", ["nan", "inf", "1e308", "0", "2161"])
+def test_a_preview_lifetime_that_is_not_a_number_of_hours_is_refused(hours, study_db, capsys):
+    err = refused(["study", "preview", "bad-input", "--db", study_db, "--hours", hours], capsys)
+    assert "--hours must be from 1/60 to 2160" in err
+
+
+@pytest.mark.parametrize("command", [["study", "preview", "bad-input"], ["programme", "invite", "bad-input"]])
+@pytest.mark.parametrize("url", ["not a url", "lab.example.org", "https://lab.example/?x=1", ""])
+def test_a_link_base_that_is_not_a_server_address_is_refused(command, url, study_db, capsys):
+    assert "--base-url must be the server's address" in refused([*command, "--db", study_db, "--base-url", url], capsys)
+
+
+def test_no_output_folder_is_left_by_a_refused_seed(tmp_path: Path, capsys):
+    out = tmp_path / "out"
+    refused(["simulate", "--sessions", "2", *QUICK, "--seed", "-1", "--out", str(out)], capsys)
+    assert not out.exists()
