@@ -90,6 +90,67 @@ def test_a_link_base_that_is_not_a_server_address_is_refused(command, url, study
     assert "--base-url must be the server's address" in refused([*command, "--db", study_db, "--base-url", url], capsys)
 
 
+PLUGINS = '''
+class Base:
+    def reset(self, rng, study): pass
+    def choose(self, word, view): return view.objects[0]
+    def observe(self, word, obj, reward, expression): pass
+
+class InConstructor(Base):
+    def __init__(self): raise RuntimeError("no constructor today")
+
+class InReset(Base):
+    def reset(self, rng, study): raise KeyError("missing")
+
+class InChoose(Base):
+    def choose(self, word, view): raise RuntimeError("cannot choose")
+
+class InObserve(Base):
+    def observe(self, word, obj, reward, expression): return 1 / 0
+
+class InProbabilities(Base):
+    def probabilities(self, word, view): raise ValueError("no idea")
+
+class NotNumbers(Base):
+    def probabilities(self, word, view): return ["a", "b", "c"]
+
+class NotAnObject(Base):
+    def choose(self, word, view): return 3
+'''
+
+
+@pytest.mark.parametrize("name,fragment", [
+    ("InConstructor", "its constructor raised RuntimeError: no constructor today"),
+    ("InReset", "its reset raised KeyError: 'missing'"),
+    ("InChoose", "its choose raised RuntimeError: cannot choose"),
+    ("InObserve", "its observe raised ZeroDivisionError: division by zero"),
+    ("InProbabilities", "its probabilities raised ValueError: no idea"),
+    ("NotNumbers", "probabilities must be 3 non-negative numbers summing to 1, got ['a', 'b', 'c']"),
+    ("NotAnObject", "chose 3, not one of cookie, drink, teddy"),
+])
+def test_a_plugin_caregiver_that_raises_is_named_with_its_method(name, fragment, tmp_path, capsys):
+    plugin = tmp_path / "plugins.py"
+    plugin.write_text(PLUGINS)
+    out = tmp_path / "out"
+    err = refused(["simulate", "--sessions", "2", *QUICK, "--caregiver", f"{plugin}:{name}", "--out", str(out)], capsys)
+    assert f"{plugin}:{name}" in err and fragment in err
+    assert not out.exists()
+
+
+def test_a_plugin_that_raises_in_a_worker_process_is_named_too(tmp_path, capsys):
+    plugin = tmp_path / "plugins.py"
+    plugin.write_text(PLUGINS)
+    err = refused(["simulate", "--sessions", "50", *QUICK, "--workers", "2", "--caregiver", f"{plugin}:InObserve"],
+                  capsys)
+    assert "its observe raised ZeroDivisionError" in err
+
+
+def test_the_plugin_base_class_itself_runs(tmp_path, capsys):
+    plugin = tmp_path / "plugins.py"
+    plugin.write_text(PLUGINS)
+    assert main(["simulate", "--sessions", "2", *QUICK, "--caregiver", f"{plugin}:Base", "--json"]) == 0
+
+
 def test_no_output_folder_is_left_by_a_refused_seed(tmp_path: Path, capsys):
     out = tmp_path / "out"
     refused(["simulate", "--sessions", "2", *QUICK, "--seed", "-1", "--out", str(out)], capsys)

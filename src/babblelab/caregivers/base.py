@@ -18,6 +18,8 @@ per session, so a plugin gives the same results alone as inside a batch.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
@@ -273,8 +275,10 @@ class PerSessionCaregivers(BatchCaregiver):
         self.object_ids = tuple(o.id for o in study.objects)
         self.instances = []
         for session in self.sessions:
-            instance = self.factory()
-            instance.reset(rng.generator(self.seed, int(session)), study)
+            with plugin_code(self.name, "constructor"):
+                instance = self.factory()
+            with plugin_code(self.name, "reset"):
+                instance.reset(rng.generator(self.seed, int(session)), study)
             self.instances.append(instance)
         self.scored = callable(getattr(self.instances[0], "probabilities", None)) if self.instances else False
 
@@ -288,18 +292,24 @@ class PerSessionCaregivers(BatchCaregiver):
             raise NotImplementedError(f"caregiver {self.name} offers no probabilities(word, view)")
         p = np.empty((len(rows), self.n_objects))
         for i, instance, spoken, view in self._views(rows, iteration, word, need):
-            p[i] = _checked_probabilities(instance.probabilities(spoken, view), self.n_objects, self.name)
+            p[i] = self._probabilities(instance, spoken, view)
         return p
+
+    def _probabilities(self, instance, spoken: str, view: View) -> np.ndarray:
+        with plugin_code(self.name, "probabilities"):
+            values = instance.probabilities(spoken, view)
+        return _checked_probabilities(values, self.n_objects, self.name)
 
     def draw(self, rows, iteration, word, need):
         chosen = np.empty(len(rows), dtype=np.int64)
         chance = np.full(len(rows), np.nan)
         for i, instance, spoken, view in self._views(rows, iteration, word, need):
             if self.scored:  # asked before choose, from the same state the choice is made in
-                p = _checked_probabilities(instance.probabilities(spoken, view), self.n_objects, self.name)
-            answer = instance.choose(spoken, view)
-            if answer not in self.object_ids:
-                raise ValueError(f"caregiver {self.name} chose {answer!r}, not one of {', '.join(self.object_ids)}")
+                p = self._probabilities(instance, spoken, view)
+            with plugin_code(self.name, "choose"):
+                answer = instance.choose(spoken, view)
+            if not isinstance(answer, str) or answer not in self.object_ids:
+                raise UserError(f"caregiver {self.name} chose {answer!r}, not one of {', '.join(self.object_ids)}")
             chosen[i] = self.object_ids.index(answer)
             if self.scored:
                 chance[i] = p[chosen[i]]
@@ -307,8 +317,21 @@ class PerSessionCaregivers(BatchCaregiver):
 
     def learn(self, rows, iteration, word, objects, reward, expression) -> None:
         for i, row in enumerate(rows):
-            self.instances[row].observe(self.vocabularies[row][int(word[i])], self.object_ids[int(objects[i])],
-                                        int(reward[i]), EXPRESSIONS[int(expression[i])])
+            with plugin_code(self.name, "observe"):
+                self.instances[row].observe(self.vocabularies[row][int(word[i])], self.object_ids[int(objects[i])],
+                                            int(reward[i]), EXPRESSIONS[int(expression[i])])
+
+
+@contextmanager
+def plugin_code(label: str, method: str) -> Iterator[None]:
+    """Inside it, an exception of a user's caregiver class is the plugin's problem, not ours: a
+    UserError naming the plugin and the method that raised, rather than "internal error"."""
+    try:
+        yield
+    except UserError:
+        raise
+    except Exception as error:
+        raise UserError(f"caregiver {label}: its {method} raised {type(error).__name__}: {error}") from None
 
 
 def _any_nonzero(value) -> bool:
@@ -318,8 +341,11 @@ def _any_nonzero(value) -> bool:
 
 
 def _checked_probabilities(values, n_objects: int, label: str) -> np.ndarray:
-    p = np.asarray(values, dtype=float).reshape(-1)
+    try:
+        p = np.asarray(values, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        p = np.full(0, np.nan)  # not numbers: refused below, with what it returned
     if p.shape != (n_objects,) or not np.all(p >= 0) or not np.isclose(p.sum(), 1.0):
-        raise ValueError(f"caregiver {label}: probabilities must be {n_objects} non-negative numbers summing to 1, "
+        raise UserError(f"caregiver {label}: probabilities must be {n_objects} non-negative numbers summing to 1, "
                          f"got {values!r}")
     return p

@@ -59,11 +59,16 @@ def _plugin_class(spec_text: str):
     return cls
 
 
-def _construct(cls, params: dict, spec_text: str):
+def _construct(cls, params: dict, spec_text: str, plugin: bool = False):
+    """``cls(**params)``; a plugin's constructor may fail any way it likes, a built-in's only by refusing a parameter."""
     try:
         return cls(**params)
     except (TypeError, ValueError) as error:
         raise UserError(f"caregiver {spec_text!r}: bad parameters {params}: {error}") from None
+    except Exception as error:
+        if not plugin:
+            raise
+        raise UserError(f"caregiver {spec_text!r}: its constructor raised {type(error).__name__}: {error}") from None
 
 
 def load_caregiver(spec_text: str, params: dict | None = None, population=None) -> BatchCaregiver:
@@ -84,6 +89,6 @@ def load_caregiver(spec_text: str, params: dict | None = None, population=None) 
                         "or give path/to/file.py:ClassName or package.module:ClassName")
     cls = _plugin_class(spec_text)
     if getattr(cls, "batched", False) and issubclass(cls, BatchCaregiver):
-        return _construct(cls, params, spec_text)
-    _construct(cls, params, spec_text)  # fail now on bad parameters, not inside the batch
+        return _construct(cls, params, spec_text, plugin=True)
+    _construct(cls, params, spec_text, plugin=True)  # fail now on bad parameters, not inside the batch
     return PerSessionCaregivers(lambda: cls(**params), label=spec_text)
