@@ -155,3 +155,19 @@ def test_no_output_folder_is_left_by_a_refused_seed(tmp_path: Path, capsys):
     out = tmp_path / "out"
     refused(["simulate", "--sessions", "2", *QUICK, "--seed", "-1", "--out", str(out)], capsys)
     assert not out.exists()
+
+
+@pytest.mark.parametrize("seed", ["-1", str(2**63)])
+def test_a_vocabulary_seed_outside_the_seed_range_is_refused_when_the_study_is_read(seed, tmp_path, capsys):
+    study = tmp_path / "study.toml"
+    study.write_text(f'slug = "vocab"\n[vocabulary]\nseed = {seed}\n')
+    assert "vocabulary.seed" in refused(["simulate", "--sessions", "2", *QUICK, "--config", str(study)], capsys)
+    assert main(["study", "validate", str(study)]) == 1
+    assert f"{study}:3: vocabulary.seed:" in capsys.readouterr().out
+
+
+def test_a_population_sd_whose_square_overflows_is_refused_by_name(tmp_path, capsys):
+    population = tmp_path / "population.json"
+    population.write_text('{"model": "atp", "parameters": {"alpha": {"mean": 0, "sd": 1e200}}}')
+    err = refused(["simulate", "--sessions", "2", *QUICK, "--caregiver-population", str(population)], capsys)
+    assert f"{population}: parameters.alpha.sd is too large" in err

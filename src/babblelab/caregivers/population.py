@@ -110,8 +110,12 @@ def parse_population(document, label: str = "population") -> Population:
         sds.append(sd)
     correlation = _correlation(document.get("correlation"), len(parameters), label)
     drawn = [i for i, spec in enumerate(parameters.values()) if "value" not in spec]
-    return Population(str(model), tuple(names), np.asarray(means),
-                      _factor(np.outer(sds, sds) * correlation[np.ix_(drawn, drawn)], label),
+    with np.errstate(over="ignore"):  # an overflow is refused by name below
+        covariance = np.outer(sds, sds) * correlation[np.ix_(drawn, drawn)]
+    if not np.all(np.isfinite(covariance)):
+        too_large = [name for name, sd in zip(names, sds) if not np.isfinite(sd * sd)]
+        raise UserError(f"{label}: parameters.{too_large[0]}.sd is too large (its square is not a finite number)")
+    return Population(str(model), tuple(names), np.asarray(means), _factor(covariance, label),
                       tuple(fixed), str(document.get("source", "")))
 
 

@@ -127,7 +127,10 @@ class MotivationSpec(_Strict):
 
 class VocabularySpec(_Strict):
     size: int = Field(6, ge=3, le=MAX_VOCABULARY, description="Number of words drawn for the robot's vocabulary.")
-    seed: int | None = Field(None, description="Fixes the vocabulary for every session; else drawn per session.")
+    # The same range as the study's root seed: both go to the counter-based streams as unsigned
+    # integers, where -1 ended a simulation in "internal error: OverflowError".
+    seed: int | None = Field(None, ge=0, lt=2**63,
+                             description="Fixes the vocabulary for every session; else drawn per session.")
     words: tuple[str, ...] | None = Field(None, description="A fixed vocabulary; overrides size and seed.")
 
     @field_validator("words")
