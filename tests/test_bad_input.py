@@ -171,3 +171,117 @@ def test_a_population_sd_whose_square_overflows_is_refused_by_name(tmp_path, cap
     population.write_text('{"model": "atp", "parameters": {"alpha": {"mean": 0, "sd": 1e200}}}')
     err = refused(["simulate", "--sessions", "2", *QUICK, "--caregiver-population", str(population)], capsys)
     assert f"{population}: parameters.alpha.sd is too large" in err
+
+
+# Data files: an export folder, a backup -----------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def export(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("export") / "run"
+    assert main(["simulate", "--sessions", "3", *QUICK, "--out", str(out)]) == 0
+    return out
+
+
+def copied(export: Path, tmp_path: Path) -> Path:
+    import shutil
+
+    return Path(shutil.copytree(export, tmp_path / "copy"))
+
+
+def test_fit_of_an_export_without_trials_names_the_problem(export, tmp_path, capsys):
+    folder = copied(export, tmp_path)
+    trials = next((folder / "data").glob("*trials_data.csv"))
+    trials.write_text(trials.read_text().splitlines()[0] + "\n")
+    assert "trials.csv has no trials of study 'demo' to fit" in refused(["fit", str(folder), "--models", "wsls"], capsys)
+
+
+@pytest.mark.parametrize("end,fragment", [({"window": -3}, "end.window"), ({"criterion": 7}, "end.criterion"),
+                                          ({"window": "many"}, "end.window")])
+@pytest.mark.parametrize("command", ["analyze", "fit"])
+def test_an_export_whose_study_json_has_an_impossible_end_rule_is_refused(end, fragment, command, export, tmp_path,
+                                                                         capsys):
+    import json
+
+    folder = copied(export, tmp_path)
+    config = folder / "materials" / "study.json"
+    study = json.loads(config.read_text())
+    study["end"].update(end)
+    config.write_text(json.dumps(study))
+    out = tmp_path / "report"
+    argv = ["analyze", str(folder), "--out", str(out), "--resamples", "100", "--no-progress"] if command == "analyze" \
+        else ["fit", str(folder), "--models", "wsls"]
+    err = refused(argv, capsys)
+    assert f"{config} is not a readable study config: {fragment}" in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("value", ["999", "0", "-7", "5.5"])
+def test_a_questionnaire_answer_off_the_scale_is_refused_with_its_cell(value, export, tmp_path, capsys):
+    import csv
+
+    folder = copied(export, tmp_path)
+    table = next((folder / "data").glob("*questionnaires_data.csv"))
+    header = table.read_text().splitlines()[0].split(",")
+    row = dict.fromkeys(header, "") | {"study": "demo", "participant": "model-0-0", "session": "sim-0-0",
+                                        "condition": "dot", "feedback": "dot", "pilot": "false", "simulated": "true",
+                                        "sam_valence": "3", "likert_appearance": value}
+    with table.open("a", newline="") as file:
+        csv.DictWriter(file, header).writerow(row)
+    out = tmp_path / "report"
+    err = refused(["analyze", str(folder), "--out", str(out), "--resamples", "100", "--no-progress"], capsys)
+    assert f"questionnaires.csv, column likert_appearance, row 2: {float(value):g} is outside the answer scale 1 to 5" in err
+    assert not out.exists()
+
+
+@pytest.fixture(scope="module")
+def backup_file(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("backup")
+    study = folder / "study.toml"
+    study.write_text('slug = "backed-up"\n')
+    url = f"sqlite:///{folder / 'live.sqlite'}"
+    assert main(["study", "create", str(study), "--db", url]) == 0
+    assert main(["backup", "--db", url, "--out", str(folder / "live.backup")]) == 0
+    return folder / "live.backup"
+
+
+def damaged(backup: Path, tmp_path: Path) -> Path:
+    data = bytearray(backup.read_bytes())
+    data[8192:8192 + 4096] = b"\xff" * 4096  # the third page, inside the file: its size stays right
+    path = tmp_path / "damaged.backup"
+    path.write_bytes(data)
+    return path
+
+
+def foreign(_backup: Path, tmp_path: Path) -> Path:
+    import sqlite3
+
+    path = tmp_path / "other-program.sqlite"
+    with sqlite3.connect(path) as connection:
+        connection.execute("CREATE TABLE notes (text)")
+    return path
+
+
+def from_the_future(backup: Path, tmp_path: Path) -> Path:
+    import shutil
+    import sqlite3
+
+    path = Path(shutil.copy(backup, tmp_path / "future.backup"))
+    with sqlite3.connect(path) as connection:
+        connection.execute("UPDATE alembic_version SET version_num = 'ffffffffffff'")
+    return path
+
+
+@pytest.mark.parametrize("make,fragment", [
+    (damaged, "is a damaged SQLite backup: Page 3"),
+    (foreign, "is a SQLite file but not a BabbleLab database"),
+    (from_the_future, "Can't locate revision identified by 'ffffffffffff'"),
+])
+def test_a_restore_that_fails_leaves_no_database_behind(make, fragment, backup_file, tmp_path, capsys):
+    source = make(backup_file, tmp_path)
+    target = tmp_path / "restored.sqlite"
+    assert fragment in refused(["restore", str(source), "--db", f"sqlite:///{target}"], capsys)
+    assert not target.exists()
+
+
+def test_a_sound_backup_still_restores(backup_file, tmp_path, capsys):
+    assert main(["restore", str(backup_file), "--db", f"sqlite:///{tmp_path / 'restored.sqlite'}"]) == 0

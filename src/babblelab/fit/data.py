@@ -105,6 +105,8 @@ def choices_from_export(source: str, *, study_slug: str | None = None, config: s
     data = select_sessions(load_source(source, study_slug), include_pilot=include_pilot,
                            include_simulated=include_simulated)
     trials = data.trials
+    if trials.empty:  # sessions but no trial rows: nothing to fit (it ended in "cannot convert float NaN")
+        raise UserError(f"{source}: trials.csv has no trials of study {data.study!r} to fit")
     missing = [c for c in ("participant", "word", "object", "expression") if (trials[c].str.strip() == "").any()]
     if missing:
         raise UserError(f"trials.csv has empty {', '.join(missing)} cells: the fit needs every trial's "

@@ -23,10 +23,12 @@ from pydantic import (
 from babblelab.bodies.views import ViewName
 from babblelab.mind.feedback import Expression
 from babblelab.server.edge import refuse_nul
+from babblelab.session.session import RATING_HIGH, RATING_LOW
 from babblelab.study.godspeed import GODSPEED_ITEMS
 
 # Strict: a JSON integer only. true, "5" and 2.0 are refused, not coerced to 1, 5 and 2.
-Score = Annotated[StrictInt, Field(ge=1, le=5, description="1 to 5 (a JSON integer)")]
+Score = Annotated[StrictInt, Field(ge=RATING_LOW, le=RATING_HIGH,
+                                   description=f"{RATING_LOW} to {RATING_HIGH} (a JSON integer)")]
 # Every text a client sends: a NUL byte is a 422 naming the field (PostgreSQL cannot store one).
 Text = Annotated[str, AfterValidator(refuse_nul)]
 

@@ -358,6 +358,9 @@ class Session:
 
 
 SAM_DIMENSIONS = ("valence", "arousal", "dominance")
+# Every questionnaire answer (SAM, Likert, Godspeed) is a whole number on this scale: the rule the
+# session applies to an answer, the server's schema to a request and the analysis to an export.
+RATING_LOW, RATING_HIGH = 1, 5
 # Kept in the event only when answered: logs from before Godspeed have no such key, and a
 # replay must rebuild every stored event exactly.
 _SECTIONS_KEPT_ONLY_WHEN_ANSWERED = ("godspeed",)
@@ -375,8 +378,8 @@ def _questionnaire_items() -> dict[str, tuple[str, ...]]:
 
 
 def _rating(value: Any, where: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 5:
-        raise QuestionnaireError(f"{where} must be a whole number from 1 to 5, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, int) or not RATING_LOW <= value <= RATING_HIGH:
+        raise QuestionnaireError(f"{where} must be a whole number from {RATING_LOW} to {RATING_HIGH}, got {value!r}")
     return value
 
 

@@ -102,12 +102,16 @@ def restore(url: str | None, source: str | Path) -> str:
         raise UserError(f"{path} is a {kind} backup; it can only be restored into a {kind} database, not {backend}")
     _require_empty(parsed)
     if backend == "sqlite":
-        _sqlite_backup(path, _sqlite_file(parsed, must_exist=False))
+        _restore_sqlite(path, _sqlite_file(parsed, must_exist=False), parsed)
     else:
         _pg_run("pg_restore", parsed, ["--no-owner", "--no-privileges", "--single-transaction",
                                        "--exit-on-error", str(path)])
-    open_store(parsed.render_as_string(hide_password=False)).dispose()  # bring an older backup to this schema
+        _migrate(parsed)
     return backend
+
+
+def _migrate(parsed: URL) -> None:
+    open_store(parsed.render_as_string(hide_password=False)).dispose()  # bring an older backup to this schema
 
 
 def backup_kind(path: Path) -> str:
@@ -136,6 +140,39 @@ def _sqlite_file(parsed: URL, must_exist: bool) -> Path:
     if must_exist and not path.is_file():
         raise UserError(f"no SQLite database at {path}")
     return path
+
+
+def _restore_sqlite(source: Path, target: Path, parsed: URL) -> None:
+    """Copy a sound BabbleLab SQLite backup to ``target`` and migrate it; on failure no new file is left."""
+    _require_sound_babblelab_sqlite(source)
+    existed = target.exists()
+    try:
+        _sqlite_backup(source, target)
+        _migrate(parsed)
+    except Exception:
+        if not existed:  # a half-restored database would pass for a restored one
+            for leftover in (target, target.with_name(target.name + "-journal")):
+                leftover.unlink(missing_ok=True)
+        raise
+
+
+def _require_sound_babblelab_sqlite(source: Path) -> None:
+    """The online backup API copies pages as they are: a backup with damaged pages was "restored"
+    without a word, and any SQLite file (another program's database) too, with our tables migrated
+    in beside its own. Ours passes SQLite's quick check and has the migrations' table."""
+    try:
+        connection = sqlite3.connect(f"{source.resolve().as_uri()}?mode=ro", uri=True)
+        try:
+            problems = [row[0] for row in connection.execute("PRAGMA quick_check")]
+            tables = {row[0] for row in connection.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        finally:
+            connection.close()
+    except sqlite3.Error as error:
+        raise UserError(f"{source} is not a readable SQLite backup: {error}") from None
+    if problems != ["ok"]:
+        raise UserError(f"{source} is a damaged SQLite backup: {problems[0].splitlines()[-1]}")
+    if "alembic_version" not in tables:
+        raise UserError(f"{source} is a SQLite file but not a BabbleLab database (it has no alembic_version table)")
 
 
 def _sqlite_backup(source: Path, target: Path) -> None:

@@ -20,7 +20,7 @@ from babblelab.csvcells import read_cell
 from babblelab.dataset import find_table, pilot_folder
 from babblelab.errors import UserError
 from babblelab.export import GODSPEED_COLUMNS, SESSION_COLUMNS, TRIAL_COLUMNS
-from babblelab.session.session import SAM_DIMENSIONS
+from babblelab.session.session import RATING_HIGH, RATING_LOW, SAM_DIMENSIONS
 from babblelab.study.config import LIKERT_ITEMS as LIKERT_ITEM_IDS
 
 LIKERT_ITEMS = tuple(f"likert_{item}" for item in LIKERT_ITEM_IDS)  # their columns in questionnaires.csv
@@ -136,8 +136,20 @@ def load_folder(folder: Path, study: str | None = None) -> StudyData:
 
 def end_rule_of(config: dict) -> tuple[int, float]:
     """(MAR window m, convergence criterion c) of a study config as dumped to JSON."""
+    from pydantic import ValidationError
+
+    from babblelab.study.config import EndRule
+
     end = config.get("end") or {}
-    return int(end.get("window", 5)), float(end.get("criterion", 0.9))
+    # The study file's own rule for m and c: an export's study.json can be edited, and a window of
+    # -3 or a criterion of 7 were analysed silently.
+    given = {key: end[key] for key in ("window", "criterion") if key in end}
+    try:
+        rule = EndRule.model_validate(given)
+    except ValidationError as error:
+        first = error.errors()[0]
+        raise ValueError(f"end.{first['loc'][0]}: {first['msg']} (got {first['input']!r})") from None
+    return rule.window, rule.criterion
 
 
 def study_end(path: Path) -> tuple[int, float, list[str]]:
@@ -209,7 +221,21 @@ def _read_table(folder: Path, name: str, contract: tuple[str, ...]) -> pd.DataFr
     for column in contract:  # optional contract columns: present, empty
         if column not in table.columns:
             table[column] = ""
-    return _typed(table, name)
+    typed = _typed(table, name)
+    if name == "questionnaires.csv":
+        _check_ratings(typed)
+    return typed
+
+
+def _check_ratings(table: pd.DataFrame) -> None:
+    """Every answer (and Godspeed mean) on the answer scale: a 999 would otherwise move a mean silently."""
+    for column in _NUMBERS["questionnaires.csv"]:
+        values = table[column]
+        outside = values.notna() & ~values.between(RATING_LOW, RATING_HIGH)
+        if outside.any():
+            row = int(outside.idxmax())
+            raise UserError(f"questionnaires.csv, column {column}, row {row + 2}: {values[row]:g} is outside the "
+                            f"answer scale {RATING_LOW} to {RATING_HIGH}")
 
 
 def _typed(table: pd.DataFrame, name: str) -> pd.DataFrame:
