@@ -3,11 +3,13 @@ field (exit status 2), never "internal error", and nothing is written."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
 
 from babblelab.cli import main
+from babblelab.errors import UserError
 
 QUICK = ["--max-iterations", "5", "--no-progress"]
 
@@ -285,3 +287,48 @@ def test_a_restore_that_fails_leaves_no_database_behind(make, fragment, backup_f
 
 def test_a_sound_backup_still_restores(backup_file, tmp_path, capsys):
     assert main(["restore", str(backup_file), "--db", f"sqlite:///{tmp_path / 'restored.sqlite'}"]) == 0
+
+
+# More flags: fit, sensitivity, the server's -------------------------------------------------------
+
+def test_fit_refuses_an_empty_model_list_rather_than_fitting_the_default_five(export, capsys):
+    assert "--models needs at least one model name" in refused(["fit", str(export), "--models", ""], capsys)
+
+
+@pytest.mark.parametrize("depth", ["0", "-1"])
+def test_a_hierarchical_fit_refuses_a_tree_depth_below_one(depth, export, capsys):
+    pytest.importorskip("numpyro")
+    err = refused(["fit", str(export), "--models", "wsls", "--method", "hierarchical", "--max-tree-depth", depth],
+                  capsys)
+    assert f"--max-tree-depth must be at least 1, got {depth}" in err
+
+
+@pytest.mark.parametrize("names,fragment", [(",", "needs at least one parameter name"),
+                                            ("alpha,alpha", "names a parameter twice")])
+def test_sensitivity_refuses_an_empty_or_repeated_parameter_list(names, fragment, capsys):
+    assert fragment in refused(["sensitivity", "--sessions", "2", "--parameters", names], capsys)
+
+
+def serve_options(*argv: str):
+    from babblelab.cli import build_parser
+    from babblelab.cli.serve import check_serve_options
+
+    return check_serve_options(build_parser(("serve",)).parse_args(["serve", *argv]))
+
+
+@pytest.mark.parametrize("proxies", ["garbage!!", "10.0.0.1O", "127.0.0.1,", "*,10.0.0.1"])
+def test_a_trusted_proxy_that_is_no_address_is_refused(proxies):
+    with pytest.raises(UserError, match=r"--trusted-proxies: .* is not an IP address or network"):
+        serve_options("--trusted-proxies", proxies)
+
+
+@pytest.mark.parametrize("proxies", ["127.0.0.1,::1", "10.0.0.0/8, 192.168.1.7", "*"])
+def test_addresses_and_networks_are_trusted_proxies(proxies):
+    assert serve_options("--trusted-proxies", proxies) is None  # no mail settings, no error
+
+
+def test_an_audio_folder_that_is_a_file_is_refused(tmp_path):
+    blocker = tmp_path / "audio"
+    blocker.write_text("not a folder")
+    with pytest.raises(UserError, match=re.escape(f"--audio-dir {blocker} is not a folder")):
+        serve_options("--audio-dir", str(blocker))

@@ -76,8 +76,8 @@ def run(args) -> int:
             if not args.model:
                 raise UserError("fit recover needs --model NAME")
             return _recover(args, parse_models([args.model], options)[0], study)
-        return _confusion(args, parse_models(args.models or DEFAULT_MODELS, options), study)
-    chosen = parse_models(args.models or DEFAULT_MODELS, options)
+        return _confusion(args, parse_models(DEFAULT_MODELS if args.models is None else args.models, options), study)
+    chosen = parse_models(DEFAULT_MODELS if args.models is None else args.models, options)
     if args.method == "hierarchical":
         return _hierarchical(args, chosen)
     return _fit(args, chosen)
@@ -142,6 +142,8 @@ def _hierarchical(args, chosen) -> int:
         raise UserError("--method hierarchical needs NumPyro, JAX and ArviZ: pip install 'babblelab[hierarchical]'") from None
     if args.draws < 10 or args.warmup < 10 or args.chains < 1:
         raise UserError("--draws and --warmup must be at least 10 and --chains at least 1")
+    if args.max_tree_depth < 1:  # 0 and below ended inside NumPyro in an IndexError or a JAX TypeError
+        raise UserError(f"--max-tree-depth must be at least 1, got {args.max_tree_depth}")
     choices = _choices(args)
     sampler = Sampler(draws=args.draws, warmup=args.warmup, chains=args.chains, max_tree_depth=args.max_tree_depth,
                       likelihood=args.likelihood)

@@ -29,7 +29,7 @@ def run(args) -> int:
     from babblelab.simulate.sensitivity import markdown, sensitivity
 
     args.policy, args.max_iterations = None, None
-    chosen = [name.strip() for name in args.parameters.split(",") if name.strip()] if args.parameters else None
+    chosen = None if args.parameters is None else _parameter_names(args.parameters)
     report = sensitivity(load_config(args), args.caregiver, args.sessions, args.seed, chosen)
     if args.json:
         print(json.dumps(report))
@@ -40,3 +40,15 @@ def run(args) -> int:
               f"{report['seconds']:.1f} s")
     print(markdown(report))
     return 0
+
+
+def _parameter_names(text: str) -> list[str]:
+    """--parameters as names; none at all (",", "") would sweep every parameter, a repeat twice."""
+    from babblelab.errors import UserError
+
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    if not names:
+        raise UserError("--parameters needs at least one parameter name")
+    if len(set(names)) != len(names):
+        raise UserError(f"--parameters names a parameter twice: {text}")
+    return names

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import ipaddress
+import os
+from pathlib import Path
 
 from babblelab.errors import UserError
 from babblelab.server.limits import DEFAULT_JOINS_PER_MINUTE, DEFAULT_LOGINS_PER_MINUTE, DEFAULT_MAX_IMAGE_PIXELS
@@ -103,7 +106,33 @@ def check_serve_options(args: argparse.Namespace) -> SmtpSettings | None:
         raise UserError(f"--joins-per-minute must be 0 (no limit) or positive, got {args.joins_per_minute}")
     if not args.logins_per_minute >= 0:  # NaN too: it would pass a < 0 test and limit nothing
         raise UserError(f"--logins-per-minute must be 0 (no limit) or positive, got {args.logins_per_minute}")
+    check_trusted_proxies(args.trusted_proxies)
+    if args.audio_dir is not None:
+        check_audio_dir(Path(args.audio_dir))
     return mail_settings(args)
+
+
+def check_trusted_proxies(text: str) -> None:
+    """Each entry '*', an IP address or network. Uvicorn keeps any other text as a literal that no
+    client address ever equals, so a typo ("10.0.0.1O") trusted no proxy, silently."""
+    entries = [entry.strip() for entry in text.split(",")]
+    if entries == ["*"]:
+        return
+    for entry in entries:
+        try:
+            ipaddress.ip_network(entry, strict=False) if "/" in entry else ipaddress.ip_address(entry)
+        except ValueError:
+            raise UserError(f"--trusted-proxies: {entry!r} is not an IP address or network (or '*' alone)") from None
+
+
+def check_audio_dir(directory: Path) -> None:
+    """The spoken-word cache is written on a word's first request: a file or a read-only folder here
+    made every word's audio a 500 while the server ran on."""
+    if directory.exists() and not directory.is_dir():
+        raise UserError(f"--audio-dir {directory} is not a folder")
+    existing = next((p for p in (directory, *directory.parents) if p.exists()), None)
+    if existing is not None and not os.access(existing, os.W_OK | os.X_OK):
+        raise UserError(f"--audio-dir {directory}: {existing} is not writable")
 
 
 def run(args: argparse.Namespace) -> int:
