@@ -332,3 +332,9 @@ def test_an_audio_folder_that_is_a_file_is_refused(tmp_path):
     blocker.write_text("not a folder")
     with pytest.raises(UserError, match=re.escape(f"--audio-dir {blocker} is not a folder")):
         serve_options("--audio-dir", str(blocker))
+
+
+def test_a_run_too_big_for_memory_is_the_users_to_shrink_not_an_internal_error(capsys):
+    # 10^15 studies ask for some 7 PiB, beyond any address space, so the allocation fails at once.
+    err = refused(["power", "--studies", str(10**15), "--n", "3", *QUICK], capsys)
+    assert err.startswith("babblelab: error: this run needs more memory than there is")

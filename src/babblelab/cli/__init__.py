@@ -61,6 +61,12 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as error:
         print(f"babblelab: error: {error}", file=sys.stderr)
         return 2
+    except MemoryError as error:
+        # A size the user asked for (power --studies 10^12 wanted 7.28 TiB): theirs to fix, not a bug.
+        detail = f" ({error})" if str(error) else ""
+        print(f"babblelab: error: this run needs more memory than there is{detail}; ask for a smaller one "
+              "(fewer sessions, studies or sample sizes)", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("babblelab: interrupted", file=sys.stderr)
         return 130
