@@ -13,6 +13,7 @@ import os
 import sys
 import time
 
+from babblelab.cli.values import check_seed
 from babblelab.errors import UserError
 
 # Module names under babblelab.cli, in the order they appear in --help.
@@ -55,9 +56,16 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        check_seed(args)
         return int(args.handler(args) or 0)
     except UserError as error:
         print(f"babblelab: error: {error}", file=sys.stderr)
+        return 2
+    except MemoryError as error:
+        # A size the user asked for (power --studies 10^12 wanted 7.28 TiB): theirs to fix, not a bug.
+        detail = f" ({error})" if str(error) else ""
+        print(f"babblelab: error: this run needs more memory than there is{detail}; ask for a smaller one "
+              "(fewer sessions, studies or sample sizes)", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("babblelab: interrupted", file=sys.stderr)

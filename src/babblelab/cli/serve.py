@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import ipaddress
+import os
+from pathlib import Path
 
 from babblelab.errors import UserError
 from babblelab.server.limits import DEFAULT_JOINS_PER_MINUTE, DEFAULT_LOGINS_PER_MINUTE, DEFAULT_MAX_IMAGE_PIXELS
@@ -90,22 +93,54 @@ def mail_settings(args: argparse.Namespace) -> SmtpSettings | None:
     return smtp_settings(args.smtp, args.smtp_from, args.smtp_starttls)
 
 
-def run(args: argparse.Namespace) -> int:
-    import uvicorn
-
-    from babblelab.server.app import BODY_OVERHEAD, create_app
-
+def check_serve_options(args: argparse.Namespace) -> SmtpSettings | None:
+    """Every serve option checked, before anything runs or is written (``demo`` calls it before
+    its simulation); the mail settings."""
     if not 0 < args.port < 65536:
         raise UserError(f"--port must be 1–65535, got {args.port}")
     if args.max_image_bytes <= 0:
         raise UserError("--max-image-bytes must be positive")
     if args.max_image_pixels <= 0:
         raise UserError("--max-image-pixels must be positive")
-    if args.joins_per_minute < 0:
-        raise UserError("--joins-per-minute must be 0 (no limit) or positive")
-    if args.logins_per_minute < 0:
-        raise UserError("--logins-per-minute must be 0 (no limit) or positive")
-    smtp = mail_settings(args)
+    if not args.joins_per_minute >= 0:  # NaN too: it would pass a < 0 test and limit nothing
+        raise UserError(f"--joins-per-minute must be 0 (no limit) or positive, got {args.joins_per_minute}")
+    if not args.logins_per_minute >= 0:  # NaN too: it would pass a < 0 test and limit nothing
+        raise UserError(f"--logins-per-minute must be 0 (no limit) or positive, got {args.logins_per_minute}")
+    check_trusted_proxies(args.trusted_proxies)
+    if args.audio_dir is not None:
+        check_audio_dir(Path(args.audio_dir))
+    return mail_settings(args)
+
+
+def check_trusted_proxies(text: str) -> None:
+    """Each entry '*', an IP address or network. Uvicorn keeps any other text as a literal that no
+    client address ever equals, so a typo ("10.0.0.1O") trusted no proxy, silently."""
+    entries = [entry.strip() for entry in text.split(",")]
+    if entries == ["*"]:
+        return
+    for entry in entries:
+        try:
+            ipaddress.ip_network(entry, strict=False) if "/" in entry else ipaddress.ip_address(entry)
+        except ValueError:
+            raise UserError(f"--trusted-proxies: {entry!r} is not an IP address or network (or '*' alone)") from None
+
+
+def check_audio_dir(directory: Path) -> None:
+    """The spoken-word cache is written on a word's first request: a file or a read-only folder here
+    made every word's audio a 500 while the server ran on."""
+    if directory.exists() and not directory.is_dir():
+        raise UserError(f"--audio-dir {directory} is not a folder")
+    existing = next((p for p in (directory, *directory.parents) if p.exists()), None)
+    if existing is not None and not os.access(existing, os.W_OK | os.X_OK):
+        raise UserError(f"--audio-dir {directory}: {existing} is not writable")
+
+
+def run(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from babblelab.server.app import BODY_OVERHEAD, create_app
+
+    smtp = check_serve_options(args)
     app = create_app(args.db, max_image_bytes=args.max_image_bytes, audio_dir=args.audio_dir,
                      joins_per_minute=args.joins_per_minute or None, max_image_pixels=args.max_image_pixels,
                      logins_per_minute=args.logins_per_minute or None, secure_cookies=args.secure_cookies,
