@@ -130,10 +130,18 @@ def test_dot_sharing_is_fine_when_no_condition_uses_dot():
     assert report.ok and [p.field for p in report.warnings] == ["conditions"]
 
 
+# Training programmes of one condition (docs/programme.md's worked example): a clinic trains, it
+# compares nothing, so the one-condition warning is right and is all there is.
+ONE_CONDITION = {"memory-programme.toml", "memory-programme-grows.toml"}
+
+
 def test_shipped_studies_are_clean():
-    for path in STUDIES.glob("*.toml"):
+    paths = sorted(STUDIES.glob("*.toml"))
+    assert {path.name for path in paths} > ONE_CONDITION
+    for path in paths:
         report = check_file(path)
-        assert report.ok and not report.warnings, (path.name, report.errors, report.warnings)
+        expected = ["conditions"] if path.name in ONE_CONDITION else []
+        assert report.ok and [p.field for p in report.warnings] == expected, (path.name, report.errors, report.warnings)
 
 
 # Object pictures ----------------------------------------------------------------------------
