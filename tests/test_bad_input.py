@@ -338,3 +338,16 @@ def test_a_run_too_big_for_memory_is_the_users_to_shrink_not_an_internal_error(c
     # 10^15 studies ask for some 7 PiB, beyond any address space, so the allocation fails at once.
     err = refused(["power", "--studies", str(10**15), "--n", "3", *QUICK], capsys)
     assert err.startswith("babblelab: error: this run needs more memory than there is")
+
+
+def test_a_reader_that_stops_reading_ends_the_command_quietly(monkeypatch, capsys):
+    """`babblelab … | head`: the pipe's reader is gone (a real pipe, its read end closed), so the
+    first write fails with EPIPE; the command ends as SIGPIPE would end it, saying nothing."""
+    import os
+
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    with os.fdopen(write_end, "w", buffering=1) as broken:
+        monkeypatch.setattr("sys.stdout", broken)
+        assert main(["study", "schema"]) == 141
+    assert capsys.readouterr().err == ""

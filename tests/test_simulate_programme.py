@@ -121,7 +121,8 @@ def test_simulate_and_power_run_a_programme_by_session_and_name_bad_input(tmp_pa
     power = json.loads(out)
     assert code == 0 and [(r["n"], r["session"]) for r in power["table"]] == [(5, 1), (5, 2), (5, 3)]
     assert "retention_accuracy" not in power["table"][0] and 0 <= power["table"][2]["retention_accuracy"]["power"] <= 1
-    code, _, err = _cli("simulate", "--config", str(path), "--half-life-days", "-2")
-    assert code != 0 and "half-life must be a positive number" in err and "Traceback" not in err
+    for days in ("-2", "0", "nan"):
+        code, _, err = _cli("simulate", "--config", str(path), "--half-life-days", days)
+        assert code == 2 and f"--half-life-days must be a positive number of days (or inf), got {float(days)}" in err
     code, _, err = _cli("simulate", "--half-life-days", "3")  # the demo study is no programme
     assert code != 0 and "for programme studies" in err

@@ -70,6 +70,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("babblelab: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        return _reader_gone()
     except OSError as error:
         if error.filename is None:  # not about a path the user can fix: treated as a bug below
             return _internal_error(error)
@@ -79,6 +81,17 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except Exception as error:
         return _internal_error(error)
+
+
+def _reader_gone() -> int:
+    """The program reading our output has stopped (``babblelab power … | head``): stop quietly,
+    as a shell tool killed by SIGPIPE does, and send what is still buffered nowhere, so that
+    flushing it at exit does not fail again."""
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # a stdout without a file descriptor
+        pass
+    return 128 + 13  # the shell's status for a process ended by SIGPIPE
 
 
 def _internal_error(error: Exception) -> int:

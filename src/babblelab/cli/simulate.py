@@ -86,6 +86,8 @@ def refuse_programme_options(args) -> None:
 def forgetting_of(args):
     from babblelab.simulate.programme import DEFAULT_HALF_LIFE_DAYS, Forgetting
 
+    if args.half_life_days is not None and not args.half_life_days > 0:  # NaN too
+        raise UserError(f"--half-life-days must be a positive number of days (or inf), got {args.half_life_days}")
     return Forgetting(DEFAULT_HALF_LIFE_DAYS if args.half_life_days is None else args.half_life_days)
 
 
