@@ -246,3 +246,15 @@ def test_a_perception_parameter_out_of_range_is_found_when_the_file_is_checked(t
     out = capsys.readouterr().out.splitlines()
     assert out[0].endswith(": perception: perception parameter som.rows must be between 1 and 64, got 0")
     assert out[-1] == f"{study}: 1 error, 0 warnings"
+
+
+def test_a_study_saved_with_a_byte_order_mark_reads_as_without_it(tmp_path):
+    """Notepad's "UTF-8" puts U+FEFF first; TOML then called the first line not valid."""
+    plain = (STUDIES / "heikkinen-2024.toml").read_text(encoding="utf-8")
+    marked = tmp_path / "heikkinen-2024.toml"
+    marked.write_bytes(b"\xef\xbb\xbf" + plain.encode("utf-8"))
+    report, reference = check_file(marked), check_file(STUDIES / "heikkinen-2024.toml")
+    assert report.ok and report.study == reference.study
+    broken = tmp_path / "broken.toml"
+    broken.write_bytes(b"\xef\xbb\xbf" + plain.replace("[end]", "[end", 1).encode("utf-8"))
+    assert [p.line for p in check_file(broken).errors] == [plain.splitlines().index("[end]") + 1]

@@ -75,6 +75,7 @@ def field_name(path: tuple) -> str:
 def check_text(text: str, source: str = "study", base_dir: Path | None = None) -> Report:
     """Check a study file's text; with ``base_dir`` (the file's folder) also its object pictures."""
     report = Report(source)
+    text = text.removeprefix("\ufeff")  # Windows editors save UTF-8 with a byte-order mark, which TOML does not expect
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
