@@ -18,8 +18,6 @@ per session, so a plugin gives the same results alone as inside a batch.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
@@ -322,16 +320,24 @@ class PerSessionCaregivers(BatchCaregiver):
                                             int(reward[i]), EXPRESSIONS[int(expression[i])])
 
 
-@contextmanager
-def plugin_code(label: str, method: str) -> Iterator[None]:
+class plugin_code:  # lower case: used as a context manager, like contextlib's
     """Inside it, an exception of a user's caregiver class is the plugin's problem, not ours: a
-    UserError naming the plugin and the method that raised, rather than "internal error"."""
-    try:
-        yield
-    except UserError:
-        raise
-    except Exception as error:
-        raise UserError(f"caregiver {label}: its {method} raised {type(error).__name__}: {error}") from None
+    UserError naming the plugin and the method that raised, rather than "internal error". A class,
+    not a generator-based context manager: it wraps every choose and observe of a per-session
+    plugin, where contextlib's cost made a trivial plugin's simulation a fifth slower."""
+
+    __slots__ = ("label", "method")
+
+    def __init__(self, label: str, method: str):
+        self.label, self.method = label, method
+
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, kind, error, _traceback) -> None:
+        if error is None or isinstance(error, UserError) or not isinstance(error, Exception):
+            return  # nothing raised, ours to pass on, or KeyboardInterrupt and the like
+        raise UserError(f"caregiver {self.label}: its {self.method} raised {kind.__name__}: {error}") from None
 
 
 def _any_nonzero(value) -> bool:
